@@ -1,0 +1,40 @@
+# One takeoff, predicted before release (model) or simulated (sim), published per hop.
+# Frame: sagittal plane of the robot, x forward along the heading, y up, origin at joint H at release.
+
+uint8 SOURCE_PREDICTED=0       # hopper_core model run on the robot before release
+uint8 SOURCE_SIMULATED=1       # the simulator's world
+uint8 SOURCE_MEASURED=2        # estimated from sensors after landing
+
+uint8 CONTACT_END_LIFTOFF=0    # Fn reached 0
+uint8 CONTACT_END_TIMEOUT=1    # integration horizon reached without liftoff (a bad design)
+
+std_msgs/Header header
+uint8 source                   # SOURCE_*
+uint32 hop_number
+float64 gravity                # m/s^2 used (Earth 9.81, Moon 1.62, Mars 3.71)
+float64 charge_level           # 0..1
+float64 mu_s                   # static friction coefficient used
+float64 mu_d                   # dynamic friction coefficient used
+float64 spring_energy          # J stored at release
+float64 takeoff_speed          # m/s, speed of the whole robot's COM at liftoff
+float64 takeoff_angle          # rad, COM velocity angle above the horizontal at liftoff
+float64 takeoff_duration       # s, release to liftoff
+float64 kinetic_energy         # J at liftoff (translation + rotation)
+float64 range                  # m, predicted horizontal distance from release to touchdown
+float64 apex                   # m, predicted apex of the COM above its height at release
+float64 slide                  # m, foot slide during takeoff (max |s0 - s0(0)|)
+float64 s1_initial             # m, normal-force point along the foot from H at release
+float64 peak_normal_force      # N
+float64 peak_tangential_force  # N (absolute value)
+float64 constraint_residual_max  # max |Phi|,|Psi| over the takeoff after projection (m, rad)
+uint8 contact_end              # CONTACT_END_*
+bool landed_upright
+float64 landing_x              # m, landing point of the foot along x
+# Time series over the takeoff. Invariant: all arrays below have the length of t.
+float64[] t                    # s since release
+float64[] normal_force         # N, Fn
+float64[] tangential_force     # N, Ft (positive forward)
+float64[] spring_force         # N, total spring tension
+float64[] s1                   # m, normal-force point from H (0 = tilting about H)
+float64[] s0                   # m, position of H along x (slide)
+float64[] q1                   # rad, foot angle to the ground (tilt)

@@ -1,0 +1,1 @@
+"""Command-line tools of hopper_core (no ROS needed)."""
