@@ -16,14 +16,19 @@ from pathlib import Path
 import numpy
 
 BUILD_HOST_PYTHON_INCLUDE = "/opt/python/cp311-cp311/include/python3.11"
-BUILD_HOST_NUMPY_INCLUDE = "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+BUILD_HOST_NUMPY_INCLUDE = (
+    "/opt/python/cp311-cp311/lib/python3.11/site-packages/numpy/_core/include"
+)
 
 
 def main() -> int:
     prefix = Path(sys.prefix)
     share = prefix / "share"
     if not share.is_dir():
-        print(f"fix_wheel_cmake: {share} does not exist: are the ROS wheels installed?", file=sys.stderr)
+        print(
+            f"fix_wheel_cmake: {share} does not exist: are the ROS wheels installed?",
+            file=sys.stderr,
+        )
         return 1
     replacements = {
         BUILD_HOST_NUMPY_INCLUDE: numpy.get_include(),
@@ -31,7 +36,10 @@ def main() -> int:
     }
     for target in replacements.values():
         if not Path(target).is_dir():
-            print(f"fix_wheel_cmake: include dir {target} is missing (install python3-dev?)", file=sys.stderr)
+            print(
+                f"fix_wheel_cmake: include dir {target} is missing (install python3-dev?)",
+                file=sys.stderr,
+            )
             return 1
     changed = 0
     for path in share.rglob("*.cmake"):

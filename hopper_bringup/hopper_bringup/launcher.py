@@ -1,0 +1,229 @@
+"""The rclpy-only launcher: start a profile's nodes as processes, or composed in one process.
+
+ROS 2 ``launch`` is not on PyPI, so CI and robots without a full ROS 2 install start the stack
+with this. Process mode runs each node's installed executable with ``--ros-args`` (namespace,
+parameter files, ``use_sim_time``) and stops them all with SIGINT when a required node exits,
+the duration ends, or the launcher itself is interrupted. Compose mode builds the same node
+classes in this process on one executor, for a small companion computer.
+
+    launcher --profile sim --duration 10
+    launcher --profile sim --compose --namespace hopper1
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import rclpy
+import yaml
+from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.parameter import Parameter
+
+from hopper_bringup.profile import NodeSpec, Profile, ProfileError, load_profile
+
+STOP_GRACE_S = 5.0
+
+
+def executable_path(spec: NodeSpec) -> Path:
+    """Installed path of a node's console script (``<prefix>/lib/<package>/<executable>``)."""
+    try:
+        prefix = Path(get_package_prefix(spec.package))
+    except PackageNotFoundError as e:
+        raise ProfileError(f"package {spec.package!r} is not installed (source env.sh?)") from e
+    path = prefix / "lib" / spec.package / spec.executable
+    if not path.exists():
+        raise ProfileError(f"{spec.package} has no executable {spec.executable!r} at {path}")
+    return path
+
+
+def ros_args(
+    profile: Profile, spec: NodeSpec, namespace: str, overrides: dict[str, str]
+) -> list[str]:
+    """The ``--ros-args`` of one node: its name, namespace, parameter files and overrides."""
+    args = ["--ros-args", "-r", f"__node:={spec.name}"]
+    if namespace:
+        args += ["-r", f"__ns:=/{namespace.strip('/')}"]
+    for f in profile.parameter_files:
+        args += ["--params-file", str(f)]
+    if profile.use_sim_time and not spec.clock_source:
+        args += ["-p", "use_sim_time:=true"]
+    for key, value in overrides.items():
+        node, _, param = key.rpartition(".")
+        if node in ("", spec.name):
+            args += ["-p", f"{param}:={value}"]
+    return args
+
+
+class ProcessLauncher:
+    """Runs each node of a profile as a child process and stops them together."""
+
+    def __init__(self, profile: Profile, namespace: str, overrides: dict[str, str]) -> None:
+        self.profile = profile
+        self.namespace = namespace
+        self.overrides = overrides
+        self.children: dict[str, subprocess.Popen[bytes]] = {}
+        self._stop_requested = False
+
+    def request_stop(self, signum: int, _frame: FrameType | None) -> None:
+        print(f"[launcher] signal {signum}: stopping", flush=True)
+        self._stop_requested = True
+
+    def start(self) -> None:
+        for spec in self.profile.nodes:
+            cmd = [
+                str(executable_path(spec)),
+                *ros_args(self.profile, spec, self.namespace, self.overrides),
+            ]
+            print(f"[launcher] starting {spec.name}: {' '.join(cmd)}", flush=True)
+            # Own process group: a terminal's Ctrl-C reaches the launcher, which stops children in order.
+            self.children[spec.name] = subprocess.Popen(cmd, start_new_session=True)
+
+    def wait(self, duration_s: float) -> None:
+        deadline = time.monotonic() + duration_s if duration_s > 0 else float("inf")
+        required = {s.name for s in self.profile.nodes if s.required}
+        while not self._stop_requested and time.monotonic() < deadline:
+            exited = {name for name, p in self.children.items() if p.poll() is not None}
+            if exited & required or exited == set(self.children):
+                print(
+                    f"[launcher] {', '.join(sorted(exited))} exited: stopping the rest", flush=True
+                )
+                return
+            time.sleep(0.1)
+
+    def stop(self) -> int:
+        """SIGINT every child still running, escalate after a grace period; return worst rc."""
+        for p in self.children.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for name, p in self.children.items():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                print(f"[launcher] {name} ignored SIGINT for {STOP_GRACE_S} s: SIGTERM", flush=True)
+                p.terminate()
+                try:
+                    p.wait(timeout=2.0)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
+        worst = 0
+        for name, p in self.children.items():
+            rc = p.returncode
+            print(f"[launcher] {name} exited with {rc}", flush=True)
+            if rc != 0:
+                worst = rc if worst == 0 else worst
+        return worst
+
+
+def _coerce(value: str) -> Any:
+    return yaml.safe_load(value)
+
+
+def run_composed(
+    profile: Profile, namespace: str, overrides: dict[str, str], duration_s: float
+) -> int:
+    """Build every node class in this process and spin them on one executor."""
+    rclpy.init()
+    nodes = []
+    try:
+        for spec in profile.nodes:
+            module_name, _, class_name = spec.class_path.partition(":")
+            cls = getattr(importlib.import_module(module_name), class_name)
+            params = profile.parameters_for(spec.name)
+            if profile.use_sim_time and not spec.clock_source:
+                params["use_sim_time"] = True
+            for key, value in overrides.items():
+                node, _, param = key.rpartition(".")
+                if node in ("", spec.name):
+                    params[param] = _coerce(value)
+            nodes.append(
+                cls(
+                    namespace=namespace,
+                    parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
+                )
+            )
+        executor = MultiThreadedExecutor(num_threads=2)
+        for node in nodes:
+            executor.add_node(node)
+        deadline = time.monotonic() + duration_s if duration_s > 0 else float("inf")
+        try:
+            while rclpy.ok() and time.monotonic() < deadline:
+                if any(getattr(n, "finished", False) for n in nodes):
+                    break
+                executor.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        for node in nodes:
+            summary = getattr(node, "summary", None)
+            if callable(summary):
+                print(f"[{node.get_name()}] {summary()}", flush=True)
+        executor.shutdown()
+        return 0
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="launcher", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--profile", default="sim", help="profile name or path (default: sim)")
+    parser.add_argument("--namespace", default=os.environ.get("HOPPER_NAMESPACE", ""))
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=0.0,
+        help="wall seconds before stopping (0 = until Ctrl-C)",
+    )
+    parser.add_argument("--compose", action="store_true", help="all nodes in this process")
+    parser.add_argument(
+        "-p",
+        "--param",
+        action="append",
+        default=[],
+        metavar="[NODE.]NAME:=VALUE",
+        help="parameter override, e.g. -p sim_node.time_scale:=5.0",
+    )
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        overrides = {}
+        for item in args.param:
+            key, sep, value = item.partition(":=")
+            if not sep or not key:
+                raise ProfileError(f"parameter override {item!r} is not [NODE.]NAME:=VALUE")
+            overrides[key] = value
+        profile = load_profile(args.profile)
+        print(f"[launcher] profile {profile.path} ({profile.description})", flush=True)
+        if args.compose:
+            return run_composed(profile, args.namespace, overrides, args.duration)
+        launcher = ProcessLauncher(profile, args.namespace, overrides)
+        signal.signal(signal.SIGINT, launcher.request_stop)
+        signal.signal(signal.SIGTERM, launcher.request_stop)
+        try:
+            launcher.start()
+            launcher.wait(args.duration)
+        finally:
+            rc = launcher.stop()
+        return rc
+    except ProfileError as e:
+        print(f"[launcher] error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

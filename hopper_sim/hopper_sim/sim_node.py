@@ -1,0 +1,213 @@
+"""Simulation node: stands in for the servo driver and the board link over the same topics.
+
+It publishes ``servo/states`` and ``board/state`` as the hardware drivers would, obeys
+``servo/commands``, and publishes ``/clock`` so every other node can run on simulated time
+(``use_sim_time``), faster than real time when ``time_scale`` > 1. The world itself lives in
+:mod:`hopper_core.world`; this node only converts messages and keeps time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from hopper_core.errors import CommandError, ConfigError
+from hopper_core.world import BoardReading, ServoReading, ServoSetpoint, ServoSpec, StandInWorld
+from hopper_msgs.msg import BoardState, ServoCommands, ServoState, ServoStates
+
+
+def sim_time_msg(t_s: float) -> Time:
+    """builtin_interfaces/Time for ``t_s`` seconds of simulated time."""
+    sec = math.floor(t_s)
+    return Time(sec=int(sec), nanosec=min(999_999_999, round((t_s - sec) * 1e9)))
+
+
+def servo_state_msg(reading: ServoReading, stamp: Time) -> ServoState:
+    """hopper_msgs/ServoState from a core reading."""
+    return ServoState(
+        id=reading.id,
+        name=reading.name,
+        mode=reading.mode,
+        online=reading.online,
+        torque_enabled=reading.torque_enabled,
+        moving=reading.moving,
+        position=reading.position,
+        velocity=reading.velocity,
+        load=reading.load,
+        voltage=reading.voltage,
+        temperature=reading.temperature,
+        raw_position=reading.raw_position,
+        error=reading.error,
+        stamp=stamp,
+        slow_stamp=stamp,
+    )
+
+
+def board_state_msg(reading: BoardReading, stamp: Time) -> BoardState:
+    """hopper_msgs/BoardState from a core reading; link statistics of a perfect link."""
+    msg = BoardState()
+    msg.header.stamp = stamp
+    msg.header.frame_id = "board"
+    msg.adc_names = [s.name for s in reading.adc]
+    msg.adc_raw = [s.raw for s in reading.adc]
+    msg.adc_values = [s.value for s in reading.adc]
+    msg.adc_units = [s.unit for s in reading.adc]
+    msg.digital_inputs = reading.digital_inputs
+    msg.digital_outputs = reading.digital_outputs
+    msg.board_uptime_ms = reading.uptime_ms
+    msg.link_up = True
+    msg.protocol_version = 1
+    msg.firmware_version = "sim"
+    msg.round_trip_time = 0.0
+    return msg
+
+
+class SimNode(Node):
+    """Owns a :class:`StandInWorld`, steps it on a wall timer, publishes what hardware would."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("sim_node", **kwargs)
+
+        def param(name: str, default: Any, description: str) -> Any:
+            return self.declare_parameter(
+                name, default, ParameterDescriptor(description=description)
+            ).value
+
+        ids = list(param("servo_ids", [1, 2, 3, 4], "bus IDs of the simulated servos"))
+        names = list(
+            param(
+                "servo_names",
+                ["screw", "pawl", "righting", "steering"],
+                "joint names, one per servo_ids entry",
+            )
+        )
+        modes = list(
+            param("servo_modes", [1, 0, 0, 0], "start-up mode per servo: 0 joint, 1 wheel")
+        )
+        self._physics_rate_hz = float(param("physics_rate_hz", 1000.0, "world step rate, Hz"))
+        self._servo_rate_hz = float(
+            param("servo_rate_hz", 50.0, "servo/states rate, Hz (sim time)")
+        )
+        self._board_rate_hz = float(param("board_rate_hz", 20.0, "board/state rate, Hz (sim time)"))
+        self._time_scale = float(
+            param("time_scale", 1.0, "simulated seconds per wall second (> 0)")
+        )
+        self._duration_s = float(
+            param(
+                "duration_s", 0.0, "stop after this much simulated time, s; 0 = run until stopped"
+            )
+        )
+        if not (len(ids) == len(names) == len(modes)):
+            raise ConfigError(
+                f"servo_ids, servo_names and servo_modes must have equal length, got "
+                f"{len(ids)}, {len(names)}, {len(modes)}"
+            )
+        substeps = self._physics_rate_hz / self._servo_rate_hz
+        if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
+            raise ConfigError(
+                f"physics_rate_hz ({self._physics_rate_hz}) must be a whole multiple of "
+                f"servo_rate_hz ({self._servo_rate_hz})"
+            )
+        if not self._time_scale > 0.0:
+            raise ConfigError(f"time_scale must be > 0, got {self._time_scale}")
+        self._substeps = round(substeps)
+        self._world = StandInWorld(
+            [
+                ServoSpec(id=int(i), name=str(n), mode=int(m))
+                for i, n, m in zip(ids, names, modes, strict=True)
+            ]
+        )
+        self._next_board_s = 0.0
+        self._refused = 0
+        self._last_refusal = ""
+        self.finished = False
+
+        self._clock_pub = self.create_publisher(
+            Clock, "/clock", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
+        self._servo_pub = self.create_publisher(ServoStates, "servo/states", 10)
+        self._board_pub = self.create_publisher(BoardState, "board/state", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_subscription(ServoCommands, "servo/commands", self._on_commands, 10)
+        self.create_timer(1.0 / self._servo_rate_hz / self._time_scale, self._tick)
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    @property
+    def sim_time_s(self) -> float:
+        return self._world.time_s
+
+    def _on_commands(self, msg: ServoCommands) -> None:
+        for command in msg.commands:
+            setpoint = ServoSetpoint(
+                id=command.id,
+                mode=command.mode,
+                goal=command.goal,
+                speed=command.speed,
+                torque_limit=command.torque_limit,
+                torque_enable=command.torque_enable,
+            )
+            try:
+                self._world.command(setpoint)
+            except CommandError as e:
+                self._refused += 1
+                self._last_refusal = str(e)
+                self.get_logger().warning(f"refused servo command: {e}")
+
+    def _tick(self) -> None:
+        if self.finished:
+            return
+        dt = 1.0 / self._physics_rate_hz
+        for _ in range(self._substeps):
+            self._world.step(dt)
+        now = self._world.time_s
+        stamp = sim_time_msg(now)
+        self._clock_pub.publish(Clock(clock=stamp))
+        states = ServoStates()
+        states.header.stamp = stamp
+        states.header.frame_id = "servo_bus"
+        states.servos = [servo_state_msg(r, stamp) for r in self._world.servos()]
+        self._servo_pub.publish(states)
+        if now + 1e-9 >= self._next_board_s:
+            self._board_pub.publish(board_state_msg(self._world.board(), stamp))
+            self._next_board_s += 1.0 / self._board_rate_hz
+        if self._duration_s > 0.0 and now + 1e-9 >= self._duration_s:
+            self.get_logger().info(f"simulated {now:.2f} s, stopping")
+            self.finished = True
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if self._refused else DiagnosticStatus.OK,
+            name=f"{self.get_name()}: world",
+            hardware_id="sim",
+            message=self._last_refusal or "running",
+            values=[
+                KeyValue(key="sim_time_s", value=f"{self._world.time_s:.3f}"),
+                KeyValue(key="refused_commands", value=str(self._refused)),
+                KeyValue(key="time_scale", value=str(self._time_scale)),
+            ],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = sim_time_msg(self._world.time_s)
+        self._diag_pub.publish(array)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = SimNode()
+    try:
+        while rclpy.ok() and not node.finished:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

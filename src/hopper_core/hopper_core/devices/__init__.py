@@ -1,0 +1,1 @@
+"""Wire-level emulators of the hardware (servo bus, board) and their pseudo-terminal server."""

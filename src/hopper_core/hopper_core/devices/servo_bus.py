@@ -1,0 +1,467 @@
+"""Wire-level emulation of a bus of CDS5500 servos.
+
+Pure and deterministic: time comes in as arguments (seconds on any monotonic clock) and
+randomness from an injected :class:`random.Random`. :class:`ServoBusEmulator.receive` takes
+the bytes a host wrote and returns the bytes the bus answers with the time each is fully on the
+wire, honouring the baud rate, every servo's return delay and status return level. A
+real-time face (:mod:`hopper_core.devices.pty_server`) serves it on a pseudo-terminal; a
+simulator drives it in-process through :class:`EmulatedServo`'s physical inputs
+(``external_torque``, ``supply_voltage``, ``ambient_temperature``).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from hopper_core.protocol import cds5500 as p
+from hopper_core.protocol import control_table as ct
+from hopper_core.protocol.cds5500 import Instruction, StatusError
+
+#: Bits a UART frame of one byte takes on the wire (start + 8 data + stop).
+BITS_PER_BYTE = 10
+PHYSICS_DT = 0.004  # s, the servo's internal 250 Hz loop
+STALL_TORQUE = 1.5  # N m at 7.4 V
+NO_LOAD_SPEED = 5.8  # rad/s at 7.4 V
+NOMINAL_VOLTAGE = 7.4  # V
+EEPROM_WRITE_TIME = 0.03  # s the servo is deaf after an EEPROM write
+THERMAL_TIME_CONSTANT = 120.0  # s
+STALL_TEMPERATURE_RISE = 60.0  # degC above ambient at continuous full duty
+OVERLOAD_TORQUE_FACTOR = 0.2  # fraction of max torque kept after an overload alarm
+ACCEL_UNIT = 2.0  # rad/s^2 per unit of registers 34/35 (0 = unlimited)
+BACKDRIVE_FACTOR = 0.2  # free (torque off) output speed per unit of external/stall torque
+
+
+@dataclass
+class BusFaults:
+    """Faults injected on the emulated bus (rates per byte, 0..1)."""
+
+    byte_loss_rate: float = 0.0
+    corruption_rate: float = 0.0
+    #: Servo ids that do not answer (wire cut, dead servo); they still execute.
+    silent_ids: set[int] = field(default_factory=set)
+    #: Emulate an adapter that echoes TX on RX.
+    echo: bool = False
+
+
+class EmulatedServo:
+    """One CDS5500: its control table with EEPROM/RAM/lock semantics and a physical model."""
+
+    def __init__(self, servo_id: int, baud_register: int = 1) -> None:
+        self.table = ct.default_image()
+        self.table[3] = servo_id
+        self.table[4] = baud_register
+        # physics state (rad about the centre tick, CCW positive)
+        self.angle = 0.0
+        self.velocity = 0.0
+        self.duty = 0.0
+        self.temperature = 25.0
+        # physical inputs, set by a simulator or a test
+        self.external_torque = 0.0  # N m on the output shaft, CCW positive
+        self.supply_voltage = NOMINAL_VOLTAGE  # V
+        self.ambient_temperature = 25.0  # degC
+        # internal state
+        self._registered: tuple[int, bytes] | None = None
+        self._angle_limit_error = False
+        self._overload = False
+        self._overheat_latched = False
+        self.deaf_until = -math.inf
+        self.power_cycles = 0
+        self._sync_registers()
+
+    # ----- table access -------------------------------------------------------------------
+    @property
+    def id(self) -> int:
+        return self.table[3]
+
+    def get(self, name: str) -> int:
+        r = ct.BY_NAME[name]
+        return int.from_bytes(self.table[r.address : r.end], "little")
+
+    def _set(self, name: str, value: int) -> None:
+        r = ct.BY_NAME[name]
+        self.table[r.address : r.end] = int(value).to_bytes(r.size, "little")
+
+    @property
+    def wheel_mode(self) -> bool:
+        return self.get("cw_angle_limit") == 0 and self.get("ccw_angle_limit") == 0
+
+    @property
+    def return_delay_s(self) -> float:
+        return self.table[5] * 2e-6
+
+    def alarm_bits(self) -> int:
+        bits = 0
+        volts = self.supply_voltage * 10.0
+        if not self.get("min_voltage") <= volts <= self.get("max_voltage"):
+            bits |= StatusError.INPUT_VOLTAGE
+        if self._angle_limit_error:
+            bits |= StatusError.ANGLE_LIMIT
+        if self.temperature > self.get("temperature_limit"):
+            bits |= StatusError.OVERHEATING
+        if self._overload:
+            bits |= StatusError.OVERLOAD
+        return bits
+
+    def power_cycle(self) -> None:
+        """Brownout or power cycle: RAM back at its defaults (EEPROM and the motor state stay)."""
+        defaults = ct.default_image()
+        self.table[ct.RAM_START :] = defaults[ct.RAM_START :]
+        self._set("goal_position", max(0, min(1023, round(ct.rad_to_ticks(self.angle)))))
+        self._registered = None
+        self._overload = False
+        self._overheat_latched = False
+        self._angle_limit_error = False
+        self.power_cycles += 1
+        self._sync_registers()
+
+    def factory_reset(self) -> None:
+        baud = self.table[4]
+        self.table[:] = ct.default_image()
+        self.table[4] = baud  # the emulated wire keeps its rate (documented)
+        self._registered = None
+        self._overload = False
+        self._angle_limit_error = False
+        self._sync_registers()
+
+    # ----- instructions -------------------------------------------------------------------
+    def execute(self, packet: p.Packet, now: float) -> tuple[int, bytes] | None:
+        """Run one instruction addressed to this servo (or broadcast).
+
+        Returns ``(error byte, params)`` for a status packet, or None when the servo stays
+        silent for this instruction because of the status return level.
+        """
+        inst, params = packet.code, packet.params
+        level = self.table[16]
+        replies = inst == Instruction.PING or level == 2 or (level == 1 and inst == Instruction.READ)
+        try:
+            error, data = self._dispatch(inst, params, now)
+        except _Refused as r:
+            error, data = r.bits, b""
+        if not replies:
+            return None
+        return error | self.alarm_bits(), data
+
+    def _dispatch(self, inst: int, params: bytes, now: float) -> tuple[int, bytes]:
+        if inst == Instruction.PING:
+            return 0, b""
+        if inst == Instruction.READ:
+            if len(params) != 2:
+                raise _Refused(StatusError.INSTRUCTION)
+            addr, n = params
+            if n == 0 or addr + n > ct.TABLE_SIZE:
+                raise _Refused(StatusError.RANGE)
+            return 0, bytes(self.table[addr : addr + n])
+        if inst == Instruction.WRITE:
+            if len(params) < 2:
+                raise _Refused(StatusError.INSTRUCTION)
+            self.write(params[0], params[1:], now)
+            return 0, b""
+        if inst == Instruction.REG_WRITE:
+            if len(params) < 2:
+                raise _Refused(StatusError.INSTRUCTION)
+            self._validate(params[0], params[1:])
+            self._registered = (params[0], bytes(params[1:]))
+            self.table[44] = 1
+            return 0, b""
+        if inst == Instruction.ACTION:
+            if self._registered is None:
+                raise _Refused(StatusError.INSTRUCTION)
+            addr, data = self._registered
+            self._registered = None
+            self.table[44] = 0
+            self.write(addr, data, now)
+            return 0, b""
+        if inst == Instruction.RESET:
+            self.factory_reset()
+            return 0, b""
+        raise _Refused(StatusError.INSTRUCTION)
+
+    def _validate(self, addr: int, data: bytes) -> None:
+        if addr + len(data) > ct.TABLE_SIZE:
+            raise _Refused(StatusError.RANGE)
+        locked = self.table[47] == 1
+        i = addr
+        end = addr + len(data)
+        while i < end:
+            reg = ct.owner_of(i)
+            if reg is None:
+                i += 1
+                continue  # reserved bytes swallow writes
+            if reg.access is ct.Access.R:
+                raise _Refused(StatusError.RANGE)
+            if locked and reg.address not in ct.LOCK_WRITABLE:
+                raise _Refused(StatusError.RANGE)
+            # a partial write of a word combines with the byte already there
+            word = bytearray(self.table[reg.address : reg.end])
+            for k in range(reg.size):
+                if addr <= reg.address + k < end:
+                    word[k] = data[reg.address + k - addr]
+            value = int.from_bytes(word, "little")
+            if not reg.minimum <= value <= reg.maximum:
+                raise _Refused(StatusError.RANGE)
+            i = reg.end
+
+    def write(self, addr: int, data: bytes, now: float) -> None:
+        """WRITE semantics: validate the whole span, then apply it (raises _Refused)."""
+        self._validate(addr, data)
+        end = addr + len(data)
+        torque_written = addr <= 24 < end
+        goal_written = addr <= 31 and end > 30
+        for i, b in enumerate(data):
+            if ct.owner_of(addr + i) is not None:
+                self.table[addr + i] = b
+        if torque_written:
+            # writing torque enable again clears the latched overload/overheat reductions
+            self._overload = False
+            self._overheat_latched = False
+        if goal_written and not self.wheel_mode:
+            goal = self.get("goal_position")
+            lo, hi = self.get("cw_angle_limit"), self.get("ccw_angle_limit")
+            self._angle_limit_error = not lo <= goal <= hi
+            if self._angle_limit_error:
+                self._set("goal_position", min(max(goal, lo), hi))
+        if addr < ct.RAM_START:
+            self.deaf_until = now + EEPROM_WRITE_TIME
+
+    # ----- physics ------------------------------------------------------------------------
+    def step(self, dt: float) -> None:
+        """Advance the motor, the temperature and the present-value registers by ``dt`` s."""
+        scale = max(self.supply_voltage, 0.0) / NOMINAL_VOLTAGE
+        v_nl = NO_LOAD_SPEED * scale
+        t_stall = STALL_TORQUE * scale
+        torque_on = self.table[24] == 1
+        u_max = self.get("max_torque") / 1023.0 if torque_on else 0.0
+        if self._overload:
+            u_max *= OVERLOAD_TORQUE_FACTOR
+        load_ratio = self.external_torque / t_stall if t_stall > 0 else 0.0
+        if not torque_on or v_nl <= 0.0:
+            u = 0.0
+            v = NO_LOAD_SPEED * BACKDRIVE_FACTOR * load_ratio
+        else:
+            v_des = self._desired_velocity(v_nl)
+            u_want = v_des / v_nl - load_ratio
+            u = min(max(u_want, -u_max), u_max)
+            v = v_nl * (u + load_ratio)
+            # overload: the motor cannot hold against the outside torque
+            saturated = abs(u_want) > u_max + 1e-9 and u_max > 0
+            if saturated and abs(self.external_torque) > u_max * t_stall:
+                self._overload = True
+        self.velocity = v
+        self.duty = u
+        self.angle += v * dt
+        if not self.wheel_mode:
+            # the potentiometer covers 330 deg: +-165 deg about the centre tick
+            limit = math.radians(165.0)
+            if abs(self.angle) > limit:
+                self.angle = math.copysign(limit, self.angle)
+                self.velocity = 0.0
+        rise = STALL_TEMPERATURE_RISE * u * u
+        self.temperature += (self.ambient_temperature + rise - self.temperature) * (
+            dt / THERMAL_TIME_CONSTANT
+        )
+        bits = self.alarm_bits()
+        shutdown = self.table[18]
+        if bits & shutdown & ~StatusError.OVERLOAD and torque_on:
+            self.table[24] = 0  # alarms other than overload free the servo
+        self._sync_registers()
+
+    def _desired_velocity(self, v_nl: float) -> float:
+        speed_reg = self.get("moving_speed")
+        if self.wheel_mode:
+            magnitude = ct.speed_units_to_rad_s(speed_reg & 0x3FF)
+            v_des = -magnitude if speed_reg & ct.DIRECTION_BIT else magnitude
+        else:
+            goal = ct.ticks_to_rad(self.get("goal_position"))
+            err = goal - self.angle
+            margin = (self.table[26] if err < 0 else self.table[27]) / ct.TICKS_PER_RAD
+            if abs(err) <= margin:
+                v_des = 0.0
+            else:
+                slope = self.table[28] if err < 0 else self.table[29]
+                gain = 40.0 * 32.0 / max(slope, 1)  # 1/s
+                v_des = gain * err
+            limit = ct.speed_units_to_rad_s(speed_reg & 0x3FF) if speed_reg & 0x3FF else v_nl
+            v_des = min(max(v_des, -limit), limit)
+        accel = self.table[34] if abs(v_des) > abs(self.velocity) else self.table[35]
+        if accel:
+            dv_max = accel * ACCEL_UNIT * PHYSICS_DT
+            v_des = min(max(v_des, self.velocity - dv_max), self.velocity + dv_max)
+        return v_des
+
+    def _sync_registers(self) -> None:
+        shown = self.angle
+        if self.wheel_mode:
+            shown = math.remainder(shown, math.radians(330.0))
+        self._set("present_position", min(max(ct.rad_to_ticks(shown), 0), 1023))
+        speed_units = round(self.velocity / ct.RAD_S_PER_SPEED_UNIT)
+        self._set("present_speed", ct.direction_from_signed(speed_units))
+        self._set("present_load", ct.direction_from_signed(round(self.duty * 1023)))
+        self._set("present_voltage", min(255, max(0, round(self.supply_voltage * 10))))
+        self._set("present_temperature", min(255, max(0, round(self.temperature))))
+        goal_err = self.get("goal_position") - self.get("present_position")
+        moving = abs(self.velocity) > 0.01 or (
+            not self.wheel_mode and self.table[24] == 1 and abs(goal_err) > self.table[27]
+        )
+        self.table[46] = 1 if moving else 0
+
+
+class _Refused(Exception):  # noqa: N818 - internal control flow carrying error bits
+    def __init__(self, bits: int) -> None:
+        super().__init__(bits)
+        self.bits = int(bits)
+
+
+class ServoBusEmulator:
+    """A half-duplex bus of :class:`EmulatedServo` at one wire baud rate."""
+
+    def __init__(
+        self,
+        ids: Iterable[int],
+        rng: random.Random,
+        baud: int = 1_000_000,
+        faults: BusFaults | None = None,
+        start_time: float = 0.0,
+    ) -> None:
+        self.baud = float(baud)
+        reg = min(range(255), key=lambda v: abs(ct.baud_from_register(v) - baud))
+        self.servos: dict[int, EmulatedServo] = {}
+        for i in ids:
+            if not 0 <= i <= p.MAX_ID:
+                raise ValueError(f"servo id {i} outside 0..253")
+            self.servos[i] = EmulatedServo(i, reg)
+        self.wire_baud_register = reg
+        self.rng = rng
+        self.faults = faults or BusFaults()
+        self._parser = p.PacketParser(skip_bad_frames=True)
+        self._now = start_time
+        self._physics_time = start_time
+        self._bus_free = start_time
+        self.packets_received = 0
+        self.replies_sent = 0
+
+    # ----- in-process API -------------------------------------------------------------------
+    def servo(self, servo_id: int) -> EmulatedServo:
+        for s in self.servos.values():
+            if s.id == servo_id:
+                return s
+        raise KeyError(f"no emulated servo with id {servo_id}")
+
+    def brownout(self, ids: Iterable[int] | None = None) -> None:
+        """Reset the RAM of ``ids`` (all when None), as a supply dip does."""
+        targets = list(self.servos.values()) if ids is None else [self.servo(i) for i in ids]
+        for s in targets:
+            s.power_cycle()
+
+    def byte_time(self) -> float:
+        return BITS_PER_BYTE / self.baud
+
+    def advance_to(self, t: float) -> None:
+        """Run the servos' physics up to time ``t`` in fixed internal steps."""
+        while self._physics_time + PHYSICS_DT <= t:
+            for s in self.servos.values():
+                s.step(PHYSICS_DT)
+            self._physics_time += PHYSICS_DT
+        self._now = max(self._now, t)
+
+    def poll(self, t: float) -> list[tuple[float, bytes]]:
+        """Servos never talk unasked; keep the physics running."""
+        self.advance_to(t)
+        return []
+
+    def next_wakeup(self, t: float) -> float:
+        return self._physics_time + 0.05  # physics catches up at least at 20 Hz when idle
+
+    # ----- wire face ------------------------------------------------------------------------
+    def receive(self, data: bytes, t: float) -> list[tuple[float, bytes]]:
+        """The host wrote ``data`` at time ``t``; return ``(time fully sent, bytes)`` answers."""
+        self.advance_to(t)
+        out: list[tuple[float, bytes]] = []
+        bt = self.byte_time()
+        start = max(t, self._bus_free)
+        rx_done = start + len(data) * bt
+        self._bus_free = rx_done
+        if self.faults.echo:
+            out.append((rx_done, bytes(data)))
+        data = self._damage(data)
+        packets = self._parser.feed(data)
+        for bad_id in self._parser.bad_frame_ids:
+            s = self._find(bad_id)
+            if s is not None and s.table[16] == 2 and s.deaf_until <= rx_done:
+                out += self._send(s, rx_done, p.status(s.id, StatusError.CHECKSUM | s.alarm_bits()))
+        for pkt in packets:
+            self.packets_received += 1
+            out += self._handle(pkt, rx_done)
+        return out
+
+    def _find(self, servo_id: int) -> EmulatedServo | None:
+        for s in self.servos.values():
+            if s.id == servo_id:
+                return s
+        return None
+
+    def _listening(self, now: float) -> list[EmulatedServo]:
+        return [
+            s for s in self.servos.values()
+            if s.deaf_until <= now and s.table[4] == self.wire_baud_register
+        ]
+
+    def _handle(self, pkt: p.Packet, now: float) -> list[tuple[float, bytes]]:
+        listening = self._listening(now)
+        if pkt.id == p.BROADCAST_ID:
+            if pkt.code == Instruction.SYNC_WRITE:
+                self._sync_write(pkt.params, listening, now)
+            else:
+                for s in listening:
+                    s.execute(pkt, now)
+            return []
+        out: list[tuple[float, bytes]] = []
+        for s in listening:
+            if s.id != pkt.id:
+                continue
+            answer = s.execute(pkt, now)
+            if answer is not None:
+                out += self._send(s, now, p.status(pkt.id, answer[0], answer[1]))
+        return out
+
+    def _sync_write(self, params: bytes, listening: list[EmulatedServo], now: float) -> None:
+        if len(params) < 2:
+            return
+        addr, n = params[0], params[1]
+        body = params[2:]
+        if n == 0 or len(body) % (n + 1):
+            return
+        by_id = {s.id: s for s in listening}
+        for k in range(0, len(body), n + 1):
+            s = by_id.get(body[k])
+            if s is None:
+                continue
+            try:
+                s.write(addr, bytes(body[k + 1 : k + 1 + n]), now)
+            except _Refused:
+                pass  # no status for a broadcast; the error shows in the next status
+
+    def _send(self, s: EmulatedServo, now: float, frame: bytes) -> list[tuple[float, bytes]]:
+        if s.id in self.faults.silent_ids:
+            return []
+        start = max(now + s.return_delay_s, self._bus_free)
+        done = start + len(frame) * self.byte_time()
+        self._bus_free = done
+        self.replies_sent += 1
+        return [(done, self._damage(frame))]
+
+    def _damage(self, data: bytes) -> bytes:
+        f = self.faults
+        if f.byte_loss_rate <= 0.0 and f.corruption_rate <= 0.0:
+            return data
+        out = bytearray()
+        for b in data:
+            if f.byte_loss_rate > 0.0 and self.rng.random() < f.byte_loss_rate:
+                continue
+            if f.corruption_rate > 0.0 and self.rng.random() < f.corruption_rate:
+                b ^= 1 << self.rng.randrange(8)
+            out.append(b)
+        return bytes(out)
+

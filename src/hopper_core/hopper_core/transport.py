@@ -1,0 +1,237 @@
+"""Byte transports for the hardware links: one interface over pyserial.
+
+A transport is built (cheap, no I/O) and then opened; it is a context manager. It moves bytes
+only; framing lives in :mod:`hopper_core.protocol`. Timeouts are deadlines on the injected
+monotonic :class:`~hopper_core.timebase.Clock`, never on the wall clock.
+
+Two adapter quirks are options rather than code forks:
+
+* ``echo=True``: adapters that loop TX back onto RX (a single-wire bus seen through a plain
+  UART); the echo of every write is read back and discarded (and checked: a mismatch means a
+  bus collision and raises :class:`~hopper_core.errors.TransportError`).
+* ``rts_direction=True``: a bare half-duplex UART whose line driver is switched by RTS; RTS is
+  asserted for the write, the write is drained, and RTS is released for the answer.
+"""
+
+from __future__ import annotations
+
+from types import TracebackType
+from typing import Any, Protocol, Self, runtime_checkable
+
+from hopper_core.errors import DeviceTimeoutError, TransportError
+from hopper_core.timebase import Clock
+
+
+@runtime_checkable
+class Transport(Protocol):
+    """What the drivers need from a byte link."""
+
+    @property
+    def is_open(self) -> bool: ...
+
+    @property
+    def baudrate(self) -> int: ...
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+    def write(self, data: bytes) -> None:
+        """Send ``data`` completely (raises TransportError when the port is gone)."""
+        ...
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        """Return 1..max_bytes bytes as soon as any arrive, or b"" after ``timeout_s``."""
+        ...
+
+    def discard_input(self) -> None:
+        """Drop whatever was received and not read yet."""
+        ...
+
+
+class TransportBase:
+    """Context-manager plumbing and :meth:`read_exact` for concrete transports."""
+
+    def open(self) -> None:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        raise NotImplementedError
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def read_exact(transport: Transport, n: int, clock: Clock, timeout_s: float) -> bytes:
+    """Read exactly ``n`` bytes before a deadline ``timeout_s`` from now on ``clock``."""
+    deadline = clock.monotonic() + timeout_s
+    buf = bytearray()
+    while len(buf) < n:
+        remaining = deadline - clock.monotonic()
+        if remaining <= 0.0:
+            raise DeviceTimeoutError(
+                f"read {len(buf)} of {n} bytes within {timeout_s * 1e3:.1f} ms"
+            )
+        buf += transport.read(n - len(buf), remaining)
+    return bytes(buf)
+
+
+class SerialTransport(TransportBase):
+    """A pyserial port opened by path or URL (``/dev/ttyUSB0``, ``/dev/pts/3``, ``socket://h:p``).
+
+    ``clock`` times the deadlines of :meth:`read`; pyserial's own timeout only bounds each
+    blocking call inside it.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        baudrate: int,
+        clock: Clock,
+        *,
+        echo: bool = False,
+        rts_direction: bool = False,
+        rts_tx_level: bool = True,
+        echo_timeout_s: float = 0.05,
+    ) -> None:
+        if not url:
+            raise TransportError("empty serial port path/URL")
+        if baudrate <= 0:
+            raise TransportError(f"baud rate must be positive, got {baudrate}")
+        self.url = url
+        self._baudrate = int(baudrate)
+        self._clock = clock
+        self.echo = echo
+        self.rts_direction = rts_direction
+        self.rts_tx_level = rts_tx_level
+        self.echo_timeout_s = echo_timeout_s
+        self._port: Any = None
+        self.bytes_written = 0
+        self.bytes_read = 0
+
+    @property
+    def is_open(self) -> bool:
+        return self._port is not None and bool(self._port.is_open)
+
+    @property
+    def baudrate(self) -> int:
+        return self._baudrate
+
+    def open(self) -> None:
+        if self.is_open:
+            return
+        import serial  # pyserial; imported here so the module loads without it
+
+        try:
+            port = serial.serial_for_url(
+                self.url,
+                baudrate=self._baudrate,
+                timeout=0.0,
+                write_timeout=1.0,
+                do_not_open=True,
+            )
+            if self.rts_direction:
+                port.rts = not self.rts_tx_level
+            port.open()
+            port.reset_input_buffer()
+        except (serial.SerialException, OSError, ValueError) as e:
+            raise TransportError(f"cannot open {self.url!r}: {e}") from e
+        self._port = port
+
+    def close(self) -> None:
+        port, self._port = self._port, None
+        if port is not None:
+            try:
+                port.close()
+            except Exception:  # noqa: BLE001 - a vanished device may fail to close; it is gone anyway
+                pass
+
+    def _require(self) -> Any:
+        if not self.is_open:
+            raise TransportError(f"{self.url!r} is not open")
+        return self._port
+
+    def write(self, data: bytes) -> None:
+        import serial
+
+        port = self._require()
+        try:
+            if self.rts_direction:
+                port.rts = self.rts_tx_level
+            port.write(data)
+            if self.rts_direction:
+                port.flush()  # drain before releasing the line driver
+                port.rts = not self.rts_tx_level
+        except (serial.SerialException, OSError) as e:
+            self.close()
+            raise TransportError(f"write to {self.url!r} failed: {e}") from e
+        self.bytes_written += len(data)
+        if self.echo:
+            try:
+                got = read_exact(self, len(data), self._clock, self.echo_timeout_s)
+            except DeviceTimeoutError as e:
+                raise TransportError(f"adapter echo missing on {self.url!r}: {e}") from e
+            if got != data:
+                raise TransportError(f"adapter echo differs (bus collision?) on {self.url!r}")
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        import serial
+
+        port = self._require()
+        deadline = self._clock.monotonic() + max(0.0, timeout_s)
+        try:
+            while True:
+                waiting = port.in_waiting
+                if waiting:
+                    data = bytes(port.read(min(waiting, max_bytes)))
+                    self.bytes_read += len(data)
+                    return data
+                remaining = deadline - self._clock.monotonic()
+                if remaining <= 0.0:
+                    return b""
+                # One blocking read of a byte bounded by the remaining time, then drain.
+                port.timeout = remaining
+                first = bytes(port.read(1))
+                port.timeout = 0.0
+                if not first:
+                    return b""  # pyserial waited out the remaining time
+                if first:
+                    more = port.in_waiting
+                    rest = (
+                        bytes(port.read(min(more, max_bytes - 1)))
+                        if more and max_bytes > 1
+                        else b""
+                    )
+                    self.bytes_read += 1 + len(rest)
+                    return first + rest
+        except (serial.SerialException, OSError, TypeError) as e:
+            # TypeError: pyserial on a vanished pty occasionally fails inside select().
+            self.close()
+            raise TransportError(f"read from {self.url!r} failed: {e}") from e
+
+    def discard_input(self) -> None:
+        import serial
+
+        port = self._require()
+        try:
+            port.reset_input_buffer()
+        except (serial.SerialException, OSError) as e:
+            self.close()
+            raise TransportError(f"flush of {self.url!r} failed: {e}") from e
+
+
+def open_transport(url: str, baudrate: int, clock: Clock, **options: Any) -> SerialTransport:
+    """Build (not open) a :class:`SerialTransport`; for configuration-driven callers."""
+    return SerialTransport(url, baudrate, clock, **options)
