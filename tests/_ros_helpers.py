@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import importlib
 import time
 from collections.abc import Callable
+from typing import Any
 
 from rclpy.executors import Executor
 
@@ -16,3 +18,43 @@ def spin_until(executor: Executor, predicate: Callable[[], bool], timeout_s: flo
             return True
         executor.spin_once(timeout_sec=0.02)
     return predicate()
+
+
+def _slot_value(slot: Any, seed: int, label: str) -> Any:
+    from rosidl_parser import definition as d
+
+    if isinstance(slot, d.BasicType):
+        t = slot.typename
+        if t == "boolean":
+            return seed % 2 == 1
+        if t in ("octet", "byte"):
+            return bytes([seed % 256])
+        if t == "char":
+            return chr(65 + seed % 26)
+        if t in ("float", "double"):
+            return seed + 0.25
+        return seed % 100 + 1
+    if isinstance(slot, (d.UnboundedString, d.BoundedString, d.UnboundedWString, d.BoundedWString)):
+        return f"{label}-{seed}"
+    if isinstance(slot, d.NamespacedType):
+        module = importlib.import_module(".".join(slot.namespaces))
+        return sample_message(getattr(module, slot.name), seed + 1)
+    if isinstance(slot, d.Array):
+        return [_slot_value(slot.value_type, seed + i, label) for i in range(slot.size)]
+    if isinstance(slot, (d.UnboundedSequence, d.BoundedSequence)):
+        n = 3 if isinstance(slot, d.UnboundedSequence) else min(3, slot.maximum_size)
+        values = [_slot_value(slot.value_type, seed + i, label) for i in range(n)]
+        if values and isinstance(values[0], bytes):
+            return b"".join(values)
+        return values
+    raise TypeError(f"no sample for slot type {slot!r}")
+
+
+def sample_message(cls: Any, seed: int) -> Any:
+    """An instance of message class ``cls`` with every field set to a non-default value."""
+    msg = cls()
+    for (name, _), slot in zip(
+        cls.get_fields_and_field_types().items(), cls.SLOT_TYPES, strict=True
+    ):
+        setattr(msg, name, _slot_value(slot, seed + len(name), name))
+    return msg

@@ -26,7 +26,7 @@ from typing import Any
 import rclpy
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from hopper_bringup.profile import NodeSpec, Profile, ProfileError, load_profile
@@ -153,7 +153,8 @@ def run_composed(
                     parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
                 )
             )
-        executor = MultiThreadedExecutor(num_threads=2)
+        # Nodes never block in callbacks (STYLE 11), so one thread serves them all.
+        executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
         deadline = time.monotonic() + duration_s if duration_s > 0 else float("inf")

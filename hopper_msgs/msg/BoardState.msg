@@ -22,7 +22,7 @@ string ADC_BATTERY_CURRENT="battery_current"    # A, positive = charging
 string ADC_BATTERY_TEMPERATURE="battery_temperature"  # degC
 string ADC_BOARD_TEMPERATURE="board_temperature"      # degC
 
-std_msgs/Header header
+std_msgs/Header header         # stamp and frame as described at the top of this file
 # ADC channels. Invariant: adc_names, adc_raw, adc_values and adc_units have equal length.
 string[] adc_names
 uint16[] adc_raw               # counts, 10-bit (0..1023), as sampled

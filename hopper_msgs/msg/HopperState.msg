@@ -35,7 +35,7 @@ uint16 FAULT_PAWL=7            # pawl state disagrees with the phase
 uint16 FAULT_SELF_RIGHTING=8
 uint16 FAULT_INTERNAL=99
 
-std_msgs/Header header
+std_msgs/Header header         # stamp and frame as described at the top of this file
 uint8 phase                    # PHASE_*
 uint8 topology                 # TOPOLOGY_*
 string topology_name           # e.g. "6R-2G"
@@ -43,9 +43,9 @@ uint8 dof                      # mechanism DOF with bar 1 as frame
 float64 charge_level           # 0..1, fraction of full spring charge (bar-5 length between its stops)
 float64 spring_energy          # J stored in the springs
 float64 bar5_length            # m, length of bar 5 set by the power screw
-bool pawl_engaged
-bool upright
-bool foot_contact
+bool pawl_engaged              # ratchet pawl 4' engaged (BoardState DI_PAWL_ENGAGED)
+bool upright                   # standing on its foot
+bool foot_contact              # foot on the ground
 float64 heading                # rad, yaw of the robot in the map frame, counter-clockwise from x
 uint32 hop_count               # hops since start
 uint16 fault_code              # FAULT_*

@@ -8,9 +8,9 @@ uint8 SOURCE_MEASURED=2        # estimated from sensors after landing
 uint8 CONTACT_END_LIFTOFF=0    # Fn reached 0
 uint8 CONTACT_END_TIMEOUT=1    # integration horizon reached without liftoff (a bad design)
 
-std_msgs/Header header
+std_msgs/Header header         # stamp and frame as described at the top of this file
 uint8 source                   # SOURCE_*
-uint32 hop_number
+uint32 hop_number              # hops since start, this one included
 float64 gravity                # m/s^2 used (Earth 9.81, Moon 1.62, Mars 3.71)
 float64 charge_level           # 0..1
 float64 mu_s                   # static friction coefficient used
@@ -28,7 +28,7 @@ float64 peak_normal_force      # N
 float64 peak_tangential_force  # N (absolute value)
 float64 constraint_residual_max  # max |Phi|,|Psi| over the takeoff after projection (m, rad)
 uint8 contact_end              # CONTACT_END_*
-bool landed_upright
+bool landed_upright            # false = needs self-righting after landing
 float64 landing_x              # m, landing point of the foot along x
 # Time series over the takeoff. Invariant: all arrays below have the length of t.
 float64[] t                    # s since release

@@ -17,7 +17,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from hopper_core.errors import CommandError, ConfigError
@@ -131,9 +130,8 @@ class SimNode(Node):
         self._last_refusal = ""
         self.finished = False
 
-        self._clock_pub = self.create_publisher(
-            Clock, "/clock", QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
-        )
+        # Reliable: matches both rclpy's best-effort time source and reliable tools.
+        self._clock_pub = self.create_publisher(Clock, "/clock", 10)
         self._servo_pub = self.create_publisher(ServoStates, "servo/states", 10)
         self._board_pub = self.create_publisher(BoardState, "board/state", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)

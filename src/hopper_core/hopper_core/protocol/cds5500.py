@@ -234,6 +234,19 @@ class PacketParser:
         self.garbage_bytes += len(self._buf)
         self._buf.clear()
 
+    def flush(self) -> list[Packet]:
+        """End of input (a timeout): give up on the partial frame at the front and rescan.
+
+        A false header in garbage can claim more bytes than will ever come; dropping it byte by
+        byte recovers any whole frame behind it. Whatever is left is discarded.
+        """
+        out: list[Packet] = []
+        while self._buf:
+            self.garbage_bytes += 1
+            del self._buf[:1]
+            out += self.feed(b"")
+        return out
+
     @property
     def pending(self) -> int:
         return len(self._buf)

@@ -1,0 +1,28 @@
+"""Every node of the stack by its default name, as ``module:Class``.
+
+Profiles and tests use this to build nodes in-process; a parameter YAML section whose node name
+is not here is a mistake (ROS 2 silently drops parameters for a node name that does not match).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+NODE_CLASSES: dict[str, str] = {
+    "sim_node": "hopper_sim.sim_node:SimNode",
+    "monitor": "hopper_control.monitor:MonitorNode",
+    "topic_tool": "hopper_bringup.topic_tool:TopicToolNode",
+}
+
+
+def node_class(node_name: str) -> Any:
+    """The class of the node called ``node_name``; KeyError names the known nodes."""
+    try:
+        path = NODE_CLASSES[node_name]
+    except KeyError:
+        raise KeyError(
+            f"no node called {node_name!r}; known: {', '.join(sorted(NODE_CLASSES))}"
+        ) from None
+    module, _, cls = path.partition(":")
+    return getattr(importlib.import_module(module), cls)

@@ -1,0 +1,703 @@
+"""The CDS5500 bus driver: transactions, polling, calibration, brownout and reconnect handling.
+
+Pure core: the driver takes a transport factory, a :class:`~hopper_core.timebase.Clock` and a
+``sleep`` callable; a node (or a test with a manual clock) calls :meth:`ServoBusDriver.step`
+periodically and reads :attr:`ServoBusDriver.states`. Every public method returns normally on
+bus faults (they land in states and counters) except command validation, which raises
+:class:`~hopper_core.errors.CommandError` with a message for the operator.
+
+Recovery behaviour (docs/hardware-io.md):
+
+* each transaction has a deadline from the wire time of both packets at the configured baud,
+  the servo's return delay and a latency margin, and a retry budget; corrupted answers and
+  CHECKSUM status bits are counted and retried; RANGE/INSTRUCTION are not retried;
+* a servo that exhausts the budget goes offline and is probed with PING every
+  ``offline_probe_s``; when it answers it is configured again before it is used;
+* a brownout (RAM back at power-up values without an alarm to explain it) is detected by the
+  slow poll and by the check that precedes every command; the configuration is re-applied
+  before the command is sent;
+* a lost port (TransportError) takes every servo offline; the port is reopened with
+  exponential backoff (``reconnect_min_s`` .. ``reconnect_max_s``) and every servo configured
+  again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+
+from hopper_core.drivers.servo_config import (
+    MODE_JOINT,
+    MODE_WHEEL,
+    BusSettings,
+    ServoCalibration,
+)
+from hopper_core.errors import (
+    CommandError,
+    DeviceError,
+    DeviceTimeoutError,
+    HopperError,
+    ProtocolError,
+    TransportError,
+)
+from hopper_core.protocol import cds5500 as p
+from hopper_core.protocol import control_table as ct
+from hopper_core.protocol.cds5500 import StatusError
+from hopper_core.timebase import Clock
+from hopper_core.transport import Transport
+
+NAN = math.nan
+BITS_PER_BYTE = 10
+SHUTDOWN_ALARMS = StatusError.INPUT_VOLTAGE | StatusError.ANGLE_LIMIT | StatusError.OVERHEATING
+#: Fast poll: present position, speed, load.
+FAST_ADDR, FAST_LEN = 36, 6
+#: Slow poll: the whole RAM from torque enable to lock.
+SLOW_ADDR, SLOW_LEN = 24, 24
+#: Pre-command check: RAM 24..35 (torque, compliance, goal, speed, accel/decel).
+CHECK_ADDR, CHECK_LEN = 24, 12
+
+
+class Health(enum.IntEnum):
+    """Diagnostic level (the values of diagnostic_msgs/DiagnosticStatus)."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+    STALE = 3
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """One servo command in SI units (mirrors hopper_msgs/ServoCommand)."""
+
+    id: int
+    mode: int = MODE_JOINT
+    goal: float = 0.0  # rad (joint) or rad/s (wheel)
+    speed: float = 0.0  # rad/s, joint only, 0 = full speed
+    torque_limit: float = NAN  # fraction 0..1, NaN = unchanged
+    torque_enable: bool = True
+
+
+@dataclass(slots=True)
+class ServoReading:
+    """What the driver knows of one servo (mirrors hopper_msgs/ServoState)."""
+
+    id: int
+    name: str
+    mode: int
+    online: bool = False
+    torque_enabled: bool = False
+    moving: bool = False
+    position: float = NAN
+    velocity: float = NAN
+    load: float = NAN
+    voltage: float = NAN
+    temperature: float = NAN
+    raw_position: int = 0
+    error: int = 0
+    stamp: float = NAN
+    slow_stamp: float = NAN
+
+
+@dataclass(slots=True)
+class Counters:
+    transactions: int = 0
+    timeouts: int = 0
+    checksum_errors: int = 0  # corrupted answers + CHECKSUM status bits
+    retries: int = 0
+    failures: int = 0  # transactions that exhausted the retry budget
+    refused: int = 0  # RANGE/INSTRUCTION answers
+    brownouts: int = 0
+    reconnects: int = 0
+    disconnects: int = 0
+    commands_sent: int = 0
+    commands_refused: int = 0
+    latency_last_s: float = NAN
+    latency_max_s: float = 0.0
+    latency_sum_s: float = 0.0
+
+    @property
+    def latency_mean_s(self) -> float:
+        return self.latency_sum_s / self.transactions if self.transactions else NAN
+
+
+@dataclass(slots=True)
+class _Servo:
+    cal: ServoCalibration
+    reading: ServoReading
+    configured: bool = False
+    next_probe: float = 0.0
+    torque_wanted: bool = False  # what the operator asked for
+    torque_shadow: bool = False  # what we believe register 24 holds
+    goal_ticks: int = 512
+    speed_word: int = 0
+    mode: int = MODE_JOINT
+    max_torque_word: int = 1023
+    alarm_latched: int = 0
+    counters: Counters = field(default_factory=Counters)
+
+
+def wire_time(n_bytes: int, baud: float) -> float:
+    return n_bytes * BITS_PER_BYTE / baud
+
+
+class ServoBusDriver:
+    """Runs one CDS5500 bus. Construction does no I/O; :meth:`open` starts connecting."""
+
+    def __init__(
+        self,
+        transport_factory: Callable[[], Transport],
+        clock: Clock,
+        sleep: Callable[[float], None],
+        settings: BusSettings,
+        calibrations: Sequence[ServoCalibration],
+        log: Callable[[str], None] | None = None,
+    ) -> None:
+        if not calibrations:
+            raise CommandError("no servos configured")
+        self._factory = transport_factory
+        self._clock = clock
+        self._sleep = sleep
+        self.settings = settings
+        self._log = log or (lambda _msg: None)
+        self._servos: dict[int, _Servo] = {
+            c.id: _Servo(c, ServoReading(c.id, c.name, c.mode), mode=c.mode)
+            for c in sorted(calibrations, key=lambda c: c.id)
+        }
+        self._transport: Transport | None = None
+        self._parser = p.PacketParser()
+        self.counters = Counters()
+        self.connected = False
+        self._wanted_open = False
+        self._backoff = settings.reconnect_min_s
+        self._next_connect = 0.0
+        self._next_slow = 0.0
+        self._slow_cursor = 0
+        self.last_error = ""
+        self._baud = float(ct.baud_from_register(ct.baud_register_for(settings.baud)))
+
+    # ----- public state ---------------------------------------------------------------------
+    @property
+    def ids(self) -> list[int]:
+        return list(self._servos)
+
+    @property
+    def states(self) -> list[ServoReading]:
+        """Latest reading of every configured servo, sorted by id."""
+        return [s.reading for s in self._servos.values()]
+
+    def servo_counters(self, servo_id: int) -> Counters:
+        return self._servos[servo_id].counters
+
+    def health(self) -> tuple[Health, str]:
+        if not self.connected:
+            return Health.ERROR, f"bus disconnected: {self.last_error or 'not open'}"
+        offline = [s.cal.name for s in self._servos.values() if not s.reading.online]
+        if len(offline) == len(self._servos):
+            return Health.ERROR, "no servo answers"
+        alarms = [
+            f"{s.cal.name}: {p.describe_error(s.reading.error)}"
+            for s in self._servos.values()
+            if s.reading.error
+        ]
+        if offline or alarms:
+            parts = ([f"offline: {', '.join(offline)}"] if offline else []) + alarms
+            return Health.WARN, "; ".join(parts)
+        return Health.OK, "all servos online"
+
+    # ----- lifecycle ------------------------------------------------------------------------
+    def open(self) -> None:
+        """Start connecting (now, then with backoff until it works)."""
+        self._wanted_open = True
+        self._next_connect = self._clock.monotonic()
+        self._try_connect(self._next_connect)
+
+    def close(self, torque_off: bool = True) -> None:
+        """Free every servo (one broadcast WRITE) and release the port."""
+        self._wanted_open = False
+        if self._transport is not None and self.connected and torque_off:
+            try:
+                self._transport.write(p.write(p.BROADCAST_ID, 24, [0]))
+                for s in self._servos.values():
+                    s.torque_shadow = s.torque_wanted = False
+                    s.reading.torque_enabled = False
+            except HopperError as e:
+                self._log(f"torque off on close failed: {e}")
+        self._drop_transport()
+        self.connected = False
+        for s in self._servos.values():
+            s.reading.online = False
+            s.configured = False
+
+    def _drop_transport(self) -> None:
+        if self._transport is not None:
+            try:
+                self._transport.close()
+            except HopperError:
+                pass
+        self._transport = None
+
+    def _lost(self, now: float, err: Exception) -> None:
+        if self.connected:
+            self.counters.disconnects += 1
+            self._log(f"servo bus lost: {err}")
+        self.last_error = str(err)
+        self.connected = False
+        self._drop_transport()
+        for s in self._servos.values():
+            s.reading.online = False
+            s.configured = False
+        self._next_connect = now + self._backoff
+        self._backoff = min(self._backoff * 2.0, self.settings.reconnect_max_s)
+
+    def _try_connect(self, now: float) -> None:
+        try:
+            t = self._factory()
+            t.open()
+        except (HopperError, OSError) as e:
+            self.last_error = f"cannot open {self.settings.port}: {e}"
+            self._next_connect = now + self._backoff
+            self._backoff = min(self._backoff * 2.0, self.settings.reconnect_max_s)
+            return
+        self._transport = t
+        self._parser.reset()
+        was_lost = self.counters.disconnects > 0
+        self.connected = True
+        self.last_error = ""
+        self._backoff = self.settings.reconnect_min_s
+        if was_lost:
+            self.counters.reconnects += 1
+            self._log("servo bus reconnected")
+        try:
+            for s in self._servos.values():
+                self._bring_up(s, now)
+        except TransportError as e:
+            self._lost(now, e)
+
+    # ----- the periodic step --------------------------------------------------------------
+    def step(self) -> None:
+        """One poll cycle: reconnect/probe as due, fast poll all, slow poll one servo."""
+        now = self._clock.monotonic()
+        if not self.connected:
+            if self._wanted_open and now >= self._next_connect:
+                self._try_connect(now)
+            if not self.connected:
+                return
+        try:
+            for s in self._servos.values():
+                if not s.configured:
+                    if now >= s.next_probe:
+                        self._bring_up(s, now)
+                    continue
+                self._fast_poll(s)
+            if now >= self._next_slow:
+                online = [s for s in self._servos.values() if s.configured]
+                if online:
+                    s = online[self._slow_cursor % len(online)]
+                    self._slow_cursor += 1
+                    self._slow_poll(s)
+                self._next_slow = now + self.settings.slow_period_s / max(1, len(self._servos))
+        except TransportError as e:
+            self._lost(self._clock.monotonic(), e)
+
+    # ----- transactions ---------------------------------------------------------------------
+    def _deadline(self, tx_len: int, rx_len: int, s: _Servo | None) -> float:
+        delay = (s.cal.return_delay_us if s is not None and s.configured else 500) * 1e-6
+        return (
+            wire_time(tx_len + rx_len, self._baud) + delay + self.settings.latency_margin_s
+        )
+
+    def transact(self, servo_id: int, frame: bytes, reply_params: int | None) -> p.Packet | None:
+        """Send ``frame``; if ``reply_params`` is not None, wait for that servo's status.
+
+        Retries timeouts and corrupted answers up to the budget; raises DeviceTimeoutError
+        when the budget is spent, a typed ServoStatusError on RANGE/INSTRUCTION, and
+        TransportError when the port is gone.
+        """
+        t = self._transport
+        if t is None:
+            raise TransportError("servo bus not open")
+        s = self._servos.get(servo_id)
+        c = s.counters if s is not None else Counters()
+        last: HopperError | None = None
+        for attempt in range(self.settings.retries + 1):
+            if attempt:
+                self.counters.retries += 1
+                c.retries += 1
+            start = self._clock.monotonic()
+            self.counters.transactions += 1
+            c.transactions += 1
+            t.write(frame)
+            if reply_params is None:
+                return None
+            try:
+                pkt = self._await(servo_id, reply_params, self._deadline(len(frame), 6 + reply_params, s))
+            except DeviceTimeoutError as e:
+                self.counters.timeouts += 1
+                c.timeouts += 1
+                last = e
+                continue
+            except ProtocolError as e:
+                self.counters.checksum_errors += 1
+                c.checksum_errors += 1
+                last = e
+                continue
+            latency = self._clock.monotonic() - start
+            for k in (self.counters, c):
+                k.latency_last_s = latency
+                k.latency_max_s = max(k.latency_max_s, latency)
+                k.latency_sum_s += latency
+            if pkt.error & StatusError.CHECKSUM:
+                self.counters.checksum_errors += 1
+                c.checksum_errors += 1
+                last = p.status_error_for(servo_id, pkt.error, "servo saw a corrupted request")
+                continue
+            if pkt.error & (StatusError.RANGE | StatusError.INSTRUCTION):
+                self.counters.refused += 1
+                raise p.status_error_for(servo_id, pkt.error, f"request {frame.hex(' ')}")
+            return pkt
+        self.counters.failures += 1
+        c.failures += 1
+        assert last is not None
+        if isinstance(last, DeviceTimeoutError):
+            raise DeviceTimeoutError(
+                f"servo {servo_id}: no valid answer after {self.settings.retries + 1} tries ({last})"
+            ) from last
+        raise DeviceTimeoutError(f"servo {servo_id}: {last}") from last
+
+    def _await(self, servo_id: int, n_params: int, timeout: float) -> p.Packet:
+        t = self._transport
+        assert t is not None
+        deadline = self._clock.monotonic() + timeout
+        self._parser.max_length = n_params + 2
+        bad_before = self._parser.checksum_errors
+        while True:
+            remaining = deadline - self._clock.monotonic()
+            if remaining <= 0.0:
+                got = self._parser.flush()
+                for pkt in got:
+                    if pkt.id == servo_id and len(pkt.params) == n_params:
+                        return pkt
+                if self._parser.checksum_errors > bad_before:
+                    raise ProtocolError(f"servo {servo_id}: corrupted answer")
+                raise DeviceTimeoutError(f"servo {servo_id}: no answer in {timeout * 1e3:.1f} ms")
+            data = t.read(64, remaining)
+            if not data:
+                continue
+            for pkt in self._parser.feed(data):
+                if pkt.id == servo_id and len(pkt.params) == n_params:
+                    return pkt
+                # a late answer to an earlier, abandoned try: drop it
+
+    def read(self, servo_id: int, address: int, length: int) -> tuple[bytes, int]:
+        """READ; returns (data, status error byte)."""
+        pkt = self.transact(servo_id, p.read(servo_id, address, length), length)
+        assert pkt is not None
+        return pkt.params, pkt.error
+
+    def write(self, servo_id: int, address: int, data: bytes) -> int:
+        """WRITE with status (level 2); returns the status error byte."""
+        pkt = self.transact(servo_id, p.write(servo_id, address, data), 0)
+        return pkt.error if pkt is not None else 0
+
+    # ----- configuration ------------------------------------------------------------------
+    def _bring_up(self, s: _Servo, now: float) -> None:
+        """PING and configure one servo; on silence, schedule the next probe."""
+        s.next_probe = now + self.settings.offline_probe_s
+        try:
+            self.transact(s.cal.id, p.ping(s.cal.id), 0)
+            self._configure(s)
+        except (DeviceTimeoutError, DeviceError) as e:
+            if s.reading.online:
+                self._log(f"servo {s.cal.name} ({s.cal.id}) offline: {e}")
+            s.reading.online = False
+            s.configured = False
+            return
+        s.configured = True
+        s.reading.online = True
+        self._log(f"servo {s.cal.name} ({s.cal.id}) configured")
+
+    def _configure(self, s: _Servo) -> None:
+        sid = s.cal.id
+        data, _ = self.read(sid, 5, 14)  # EEPROM 5..18
+        want = s.cal.eeprom_image()
+        if s.mode != s.cal.mode:
+            want.update(_limit_bytes(s.cal, s.mode))
+        current = {5 + i: b for i, b in enumerate(data)}
+        if any(current[a] != v for a, v in want.items()):
+            block = bytes(want.get(a, current[a]) for a in range(5, 19))
+            self.write(sid, 5, block)
+            self._sleep(self.settings.eeprom_write_s)
+        s.max_torque_word = round(s.cal.max_torque * 1023)
+        self._apply_ram(s)
+
+    def _apply_ram(self, s: _Servo) -> None:
+        """Write the RAM settings, the goal (= where the servo is, unless commanded) and torque."""
+        sid = s.cal.id
+        ram = s.cal.ram_image()
+        self.write(sid, 26, bytes(ram[a] for a in range(26, 30)))
+        self.write(sid, 34, bytes((ram[34], ram[35])))
+        self.write(sid, 48, bytes((ram[48], ram[49])))
+        if not s.torque_wanted:
+            pos, _ = self.read(sid, 36, 2)
+            s.goal_ticks = p.from_u16(pos)
+            if s.mode == MODE_WHEEL:
+                s.speed_word = 0
+        self.write(sid, 30, p.u16(s.goal_ticks) + p.u16(s.speed_word))
+        self.write(sid, 24, bytes((1 if s.torque_wanted else 0,)))
+        s.torque_shadow = s.torque_wanted
+        s.reading.torque_enabled = s.torque_wanted
+        s.alarm_latched = 0
+
+    def _ram_matches(self, s: _Servo, block: bytes, error: int) -> bool:
+        """Does RAM 24.. (at least 12 bytes) hold what we wrote? Alarms explain torque off."""
+        ram = s.cal.ram_image()
+        if any(block[a - 24] != ram[a] for a in (26, 27, 28, 29, 34, 35)):
+            return False
+        if s.torque_shadow and block[0] == 0:
+            if error & SHUTDOWN_ALARMS:
+                s.alarm_latched = error & SHUTDOWN_ALARMS
+                s.torque_shadow = False  # the servo freed itself; clear_errors re-enables
+                s.reading.torque_enabled = False
+                self._log(f"servo {s.cal.name}: alarm {p.describe_error(error)}, torque off")
+                return True
+            return False
+        return True
+
+    def _check_brownout(self, s: _Servo, block: bytes, error: int) -> None:
+        if self._ram_matches(s, block, error):
+            return
+        s.counters.brownouts += 1
+        self.counters.brownouts += 1
+        self._log(f"servo {s.cal.name} ({s.cal.id}): RAM lost (brownout), re-applying configuration")
+        self._apply_ram(s)
+
+    # ----- polling --------------------------------------------------------------------------
+    def _offline(self, s: _Servo, err: Exception) -> None:
+        if s.reading.online:
+            self._log(f"servo {s.cal.name} ({s.cal.id}) offline: {err}")
+        s.reading.online = False
+        s.configured = False
+        s.next_probe = self._clock.monotonic() + self.settings.offline_probe_s
+
+    def _fast_poll(self, s: _Servo) -> None:
+        try:
+            data, error = self.read(s.cal.id, FAST_ADDR, FAST_LEN)
+        except (DeviceTimeoutError, DeviceError) as e:
+            self._offline(s, e)
+            return
+        self._update_fast(s, data, error, self._clock.monotonic())
+
+    def _update_fast(self, s: _Servo, data: bytes, error: int, stamp: float) -> None:
+        r = s.reading
+        raw_pos = p.from_u16(data, 0)
+        speed = ct.signed_from_direction(p.from_u16(data, 2))
+        load = ct.signed_from_direction(p.from_u16(data, 4))
+        r.raw_position = raw_pos
+        r.position = s.cal.ticks_to_joint(raw_pos) if s.mode == MODE_JOINT else NAN
+        r.velocity = ct.speed_units_to_rad_s(speed) * s.cal.direction
+        r.load = load / 1023.0 * s.cal.direction
+        r.moving = speed != 0
+        r.error = error
+        r.mode = s.mode
+        r.stamp = stamp
+        r.online = True
+
+    def _slow_poll(self, s: _Servo) -> None:
+        try:
+            block, error = self.read(s.cal.id, SLOW_ADDR, SLOW_LEN)
+        except (DeviceTimeoutError, DeviceError) as e:
+            self._offline(s, e)
+            return
+        now = self._clock.monotonic()
+        self._update_fast(s, block[FAST_ADDR - 24 : FAST_ADDR - 24 + 6], error, now)
+        r = s.reading
+        r.voltage = block[42 - 24] / 10.0
+        r.temperature = float(block[43 - 24])
+        r.moving = block[46 - 24] == 1
+        r.slow_stamp = now
+        try:
+            self._check_brownout(s, block, error)
+        except (DeviceTimeoutError, DeviceError) as e:
+            self._offline(s, e)
+
+    # ----- commands -------------------------------------------------------------------------
+    def validate(self, commands: Iterable[Command]) -> list[Command]:
+        """Refuse (CommandError, with the reason) a batch with any bad command in it."""
+        batch = list(commands)
+        seen: set[int] = set()
+        for c in batch:
+            s = self._servos.get(c.id)
+            if s is None:
+                raise CommandError(f"servo id {c.id} is not configured (known: {self.ids})")
+            if c.id in seen:
+                raise CommandError(f"servo id {c.id} appears twice in one command")
+            seen.add(c.id)
+            name = f"servo {s.cal.name} ({c.id})"
+            if c.mode not in (MODE_JOINT, MODE_WHEEL):
+                raise CommandError(f"{name}: unknown mode {c.mode}")
+            for field_name, v in (("goal", c.goal), ("speed", c.speed)):
+                if not math.isfinite(v):
+                    raise CommandError(f"{name}: {field_name} is {v}, must be finite")
+            if not math.isnan(c.torque_limit) and not 0.0 <= c.torque_limit <= 1.0:
+                raise CommandError(f"{name}: torque_limit {c.torque_limit} outside 0..1 (or NaN)")
+            if c.mode == MODE_JOINT:
+                if c.mode != s.cal.mode and s.cal.mode == MODE_WHEEL:
+                    pass  # a wheel-calibrated servo may be used as a joint within its limits
+                if not s.cal.min_angle <= c.goal <= s.cal.max_angle:
+                    raise CommandError(
+                        f"{name}: goal {c.goal:.4f} rad outside the calibrated limits "
+                        f"[{s.cal.min_angle:.4f}, {s.cal.max_angle:.4f}]"
+                    )
+                if not 0.0 <= c.speed <= s.cal.max_speed:
+                    raise CommandError(
+                        f"{name}: speed {c.speed} rad/s outside 0..{s.cal.max_speed}"
+                    )
+        return batch
+
+    def apply(self, commands: Iterable[Command]) -> None:
+        """Validate, check every target's RAM (re-applying after a brownout), then send.
+
+        Goals and speeds of all servos go out in one SYNC_WRITE. Raises CommandError on a bad
+        command, DeviceError when a target is offline or the bus is down.
+        """
+        try:
+            batch = self.validate(commands)
+        except CommandError:
+            self.counters.commands_refused += 1
+            raise
+        if not batch:
+            return
+        if not self.connected:
+            self.counters.commands_refused += 1
+            raise DeviceError(f"servo bus disconnected ({self.last_error}); command dropped")
+        offline = [c.id for c in batch if not self._servos[c.id].configured]
+        if offline:
+            self.counters.commands_refused += 1
+            raise DeviceError(f"servo(s) {offline} offline; command dropped")
+        try:
+            self._send(batch)
+        except TransportError as e:
+            self._lost(self._clock.monotonic(), e)
+            raise DeviceError(f"servo bus lost while commanding: {e}") from e
+        except (DeviceTimeoutError, DeviceError) as e:
+            raise DeviceError(f"command failed: {e}") from e
+        self.counters.commands_sent += 1
+
+    def _send(self, batch: list[Command]) -> None:
+        for c in batch:
+            s = self._servos[c.id]
+            block, error = self.read(c.id, CHECK_ADDR, CHECK_LEN)
+            self._check_brownout(s, block, error)
+            if c.mode != s.mode:
+                s.mode = c.mode
+                self._set_mode(s)
+            if not math.isnan(c.torque_limit):
+                word = round(c.torque_limit * s.cal.max_torque * 1023)
+                if word != s.max_torque_word:
+                    self.write(c.id, 14, p.u16(word))  # EEPROM on the CDS (no RAM limit)
+                    self._sleep(self.settings.eeprom_write_s)
+                    s.max_torque_word = word
+        # torque off first, so a freed servo never moves to the new goal
+        off = [c for c in batch if not c.torque_enable and self._servos[c.id].torque_shadow]
+        if off:
+            self._sync(24, [(c.id, b"\x00") for c in off])
+        items: list[tuple[int, bytes]] = []
+        for c in batch:
+            s = self._servos[c.id]
+            s.torque_wanted = c.torque_enable
+            if not c.torque_enable:
+                continue
+            if c.mode == MODE_JOINT:
+                s.goal_ticks = s.cal.joint_to_ticks(c.goal)
+                s.speed_word = ct.rad_s_to_speed_units(c.speed) if c.speed > 0.0 else 0
+            else:
+                v = max(-s.cal.max_speed, min(s.cal.max_speed, c.goal)) * s.cal.direction
+                units = ct.rad_s_to_speed_units(v)
+                # bit 10 = CW = negative raw direction
+                s.speed_word = units | (ct.DIRECTION_BIT if v < 0 and units else 0)
+            items.append((c.id, p.u16(s.goal_ticks) + p.u16(s.speed_word)))
+        if items:
+            self._sync(30, items)
+        on = [c for c in batch if c.torque_enable and not self._servos[c.id].torque_shadow]
+        if on:
+            self._sync(24, [(c.id, b"\x01") for c in on])
+        for c in batch:
+            s = self._servos[c.id]
+            s.torque_shadow = c.torque_enable
+            s.reading.torque_enabled = c.torque_enable
+
+    def _sync(self, address: int, items: list[tuple[int, bytes]]) -> None:
+        self.transact(p.BROADCAST_ID, p.sync_write(address, len(items[0][1]), items), None)
+
+    def _set_mode(self, s: _Servo) -> None:
+        limits = _limit_bytes(s.cal, s.mode)
+        self.write(s.cal.id, 6, bytes(limits[a] for a in range(6, 10)))
+        self._sleep(self.settings.eeprom_write_s)
+        s.reading.mode = s.mode
+        if s.mode == MODE_WHEEL:
+            s.speed_word = 0
+
+    # ----- services -------------------------------------------------------------------------
+    def _targets(self, ids: Sequence[int]) -> list[_Servo]:
+        unknown = [i for i in ids if i not in self._servos]
+        if unknown:
+            raise CommandError(f"servo id(s) {unknown} not configured (known: {self.ids})")
+        return [self._servos[i] for i in ids] if ids else list(self._servos.values())
+
+    def set_torque(self, ids: Sequence[int], enable: bool) -> None:
+        """Enable/disable torque (empty ids = all). Raises CommandError/DeviceError."""
+        targets = self._targets(ids)
+        if not self.connected:
+            raise DeviceError("servo bus disconnected")
+        failed = []
+        for s in targets:
+            try:
+                if enable and not s.torque_shadow:
+                    pos, _ = self.read(s.cal.id, 36, 2)
+                    if s.mode == MODE_JOINT:
+                        s.goal_ticks = p.from_u16(pos)
+                        self.write(s.cal.id, 30, p.u16(s.goal_ticks))
+                self.write(s.cal.id, 24, bytes((1 if enable else 0,)))
+                s.torque_wanted = s.torque_shadow = enable
+                s.reading.torque_enabled = enable
+            except (DeviceTimeoutError, DeviceError) as e:
+                failed.append(f"{s.cal.name}: {e}")
+            except TransportError as e:
+                self._lost(self._clock.monotonic(), e)
+                raise DeviceError(f"servo bus lost: {e}") from e
+        if failed:
+            raise DeviceError("; ".join(failed))
+
+    def clear_errors(self, ids: Sequence[int]) -> None:
+        """Clear latched alarms (rewrite torque enable as wanted) and the error counters."""
+        targets = self._targets(ids)
+        for s in targets:
+            s.counters = Counters()
+            s.alarm_latched = 0
+            s.reading.error = 0
+            if s.configured and self.connected:
+                try:
+                    self.write(s.cal.id, 24, bytes((1 if s.torque_wanted else 0,)))
+                    s.torque_shadow = s.torque_wanted
+                    s.reading.torque_enabled = s.torque_wanted
+                except (DeviceTimeoutError, DeviceError) as e:
+                    raise DeviceError(f"{s.cal.name}: {e}") from e
+                except TransportError as e:
+                    self._lost(self._clock.monotonic(), e)
+                    raise DeviceError(f"servo bus lost: {e}") from e
+        if not ids:
+            keep = (self.counters.reconnects, self.counters.disconnects)
+            self.counters = Counters()
+            self.counters.reconnects, self.counters.disconnects = keep
+
+
+def _limit_bytes(cal: ServoCalibration, mode: int) -> dict[int, int]:
+    if mode == MODE_WHEEL:
+        cw, ccw = 0, 0
+    else:
+        cw, ccw = dataclasses.replace(cal, mode=MODE_JOINT).angle_limit_ticks()
+    return {6: cw & 0xFF, 7: cw >> 8, 8: ccw & 0xFF, 9: ccw >> 8}

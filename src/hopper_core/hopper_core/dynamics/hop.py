@@ -1,0 +1,475 @@
+"""One hop: release, takeoff with unilateral contact, flight, landing impact and rest state.
+
+:func:`simulate_hop` is what the rest of the stack calls: the cycle node predicts the takeoff
+before each release, the simulator steps the world from it, the CLI reports it. Result fields
+are named like the ``hopper-model takeoff --json`` keys and map 1:1 onto
+``hopper_msgs/TakeoffReport``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from hopper_core.dynamics.model import IX_G1, IX_X, IX_Z, ContactMode, HopperDynamics
+from hopper_core.dynamics.newmark import (
+    EventRecord,
+    IntegratorOptions,
+    StepRecord,
+    Trajectory,
+    run_phase,
+    select_mode,
+)
+from hopper_core.errors import ConfigError, DynamicsError
+from hopper_core.mechanism.linkage import (
+    FLAT_FOOT_ANGLE,
+    NQ,
+    ROW_HEEL,
+    ROW_TIP,
+    Linkage,
+    locked_pose,
+)
+from hopper_core.params import HopperParams
+
+__all__ = [
+    "GRAVITY",
+    "HopResult",
+    "LandingState",
+    "TakeoffSeries",
+    "ballistic",
+    "build_dynamics",
+    "initial_record",
+    "plan_charge",
+    "resolve_gravity",
+    "simulate_hop",
+    "simulate_takeoff",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Surface gravity (m/s²) by body name.
+GRAVITY: dict[str, float] = {"earth": 9.81, "moon": 1.62, "mars": 3.71}
+
+
+def resolve_gravity(value: str | float) -> float:
+    """``earth``/``moon``/``mars`` or a number (m/s²) → gravity in m/s²."""
+    if isinstance(value, str):
+        name = value.strip().lower()
+        if name in GRAVITY:
+            return GRAVITY[name]
+        try:
+            g = float(name)
+        except ValueError as e:
+            raise ConfigError(f"gravity must be earth, moon, mars or m/s^2, got {value!r}") from e
+    else:
+        g = float(value)
+    if not (math.isfinite(g) and g > 0.0):
+        raise ConfigError(f"gravity must be a positive number of m/s^2, got {value!r}")
+    return g
+
+
+@dataclass(frozen=True)
+class TakeoffSeries:
+    """Time series of the stance (release to liftoff), one sample per accepted step.
+
+    t (s), normal_force / tangential_force (N), spring_force (N), s1 (m, from the toe), s0
+    (m, toe position), q1 (rad, foot tilt), trunk_angle (rad), trunk COM position (m),
+    velocity (m/s) and acceleration (m/s²), each shape (n, 2) for the last three, and the
+    energy terms (J) with the cumulative friction work (J).
+    """
+
+    t: FloatArray
+    normal_force: FloatArray
+    tangential_force: FloatArray
+    spring_force: FloatArray
+    s1: FloatArray
+    s0: FloatArray
+    q1: FloatArray
+    trunk_angle: FloatArray
+    trunk_com: FloatArray
+    trunk_velocity: FloatArray
+    trunk_acceleration: FloatArray
+    kinetic: FloatArray
+    gravitational: FloatArray
+    elastic: FloatArray
+    friction_work: FloatArray
+    modes: tuple[str, ...]
+    poses: FloatArray
+
+
+@dataclass(frozen=True)
+class LandingState:
+    """Rest state after the landing impact.
+
+    ``landing_x_m``: where the first foot point touched (m, ground frame); ``contact``:
+    ``toe`` or ``heel``; ``impact_*``: impulses (N·s); ``upright``: the robot settles on its
+    foot (``False``: it tips over and needs self-righting); ``tip_margin_j``: energy (J) left
+    over the tipping barrier (> 0 tips over).
+    """
+
+    landing_x_m: float
+    touchdown_time_s: float
+    contact: str
+    impact_normal_ns: float
+    impact_tangential_ns: float
+    slid_at_impact: bool
+    upright: bool
+    tip_margin_j: float
+    flight_com: FloatArray
+    flight_t: FloatArray
+
+
+@dataclass(frozen=True)
+class HopResult:
+    """Everything one hop predicts; names follow the JSON report and TakeoffReport.msg."""
+
+    charge: float
+    gravity_mps2: float
+    mu_s: float
+    mu_d: float
+    spring_energy_j: float
+    takeoff_speed_mps: float
+    takeoff_angle_rad: float
+    takeoff_duration_s: float
+    kinetic_energy_j: float
+    range_m: float
+    apex_m: float
+    slide_m: float
+    s1_initial_m: float
+    peak_fn_n: float
+    peak_ft_n: float
+    trunk_rotation_rad: float
+    constraint_residual_max: float
+    energy_error_j: float
+    landed_upright: bool
+    landing_x_m: float
+    events: tuple[EventRecord, ...]
+    series: TakeoffSeries
+    landing: LandingState | None
+    liftoff_q: FloatArray
+    liftoff_v: FloatArray
+    steps: int
+    evaluations: int
+
+    @property
+    def takeoff_angle_deg(self) -> float:
+        """Takeoff angle of the COM velocity above horizontal (deg)."""
+        return math.degrees(self.takeoff_angle_rad)
+
+    def report(self) -> dict[str, float | bool | str]:
+        """The scalar report (the ``--json`` object)."""
+        return {
+            "takeoff_speed_mps": self.takeoff_speed_mps,
+            "takeoff_angle_deg": self.takeoff_angle_deg,
+            "takeoff_duration_s": self.takeoff_duration_s,
+            "range_m": self.range_m,
+            "apex_m": self.apex_m,
+            "slide_m": self.slide_m,
+            "s1_initial_m": self.s1_initial_m,
+            "peak_fn_n": self.peak_fn_n,
+            "peak_ft_n": self.peak_ft_n,
+            "spring_energy_j": self.spring_energy_j,
+            "kinetic_energy_j": self.kinetic_energy_j,
+            "trunk_rotation_deg": math.degrees(self.trunk_rotation_rad),
+            "landed_upright": self.landed_upright,
+            "landing_x_m": self.landing_x_m,
+            "constraint_residual_max": self.constraint_residual_max,
+            "energy_error_j": self.energy_error_j,
+            "charge": self.charge,
+            "gravity_mps2": self.gravity_mps2,
+            "mu_s": self.mu_s,
+            "mu_d": self.mu_d,
+            "events": " ".join(f"{e.kind}@{e.t * 1e3:.2f}ms" for e in self.events),
+        }
+
+
+def ballistic(vx: float, vz: float, gravity: float) -> tuple[float, float, float]:
+    """Closed-form (range m, apex m, flight time s) back to the launch height."""
+    t_flight = 2.0 * vz / gravity
+    return vx * t_flight, vz * vz / (2.0 * gravity), t_flight
+
+
+def build_dynamics(
+    params: HopperParams, charge: float, gravity: float, mu_s: float, mu_d: float
+) -> HopperDynamics:
+    """The index-1 model of one charge state."""
+    return HopperDynamics(Linkage(params, params.l5_for_charge(charge)), gravity, mu_s, mu_d)
+
+
+def initial_record(dyn: HopperDynamics, params: HopperParams, charge: float) -> StepRecord:
+    """The locked crouch at ``charge``, at rest, in its consistent contact mode at release."""
+    q0 = locked_pose(params, params.l5_for_charge(charge))
+    v0 = np.zeros(NQ)
+    mode = select_mode(dyn, q0, v0, ContactMode(airborne=False, x_stick_m=float(q0[IX_X])))
+    q0, v0 = dyn.project(q0, v0, mode)
+    a0, f0 = dyn.solve(q0, v0, mode)
+    return StepRecord(0.0, q0, v0, a0, f0, mode)
+
+
+def _series(dyn: HopperDynamics, traj: Trajectory) -> TakeoffSeries:
+    link = dyn.linkage
+    steps = [s for s in traj.steps if not s.mode.airborne] or traj.steps[:1]
+    t = np.array([s.t for s in steps])
+    f = np.array([s.forces for s in steps])
+    q = np.array([s.q for s in steps])
+    v = np.array([s.v for s in steps])
+    a = np.array([s.a for s in steps])
+    fn = f[:, 0]
+    s1 = np.where(fn > 0.0, -f[:, 2] / np.where(fn > 0.0, fn, 1.0), 0.0)
+    spring = np.array([link.spring_force(x) for x in q])
+    com4 = np.empty((len(steps), 2))
+    vel4 = np.empty((len(steps), 2))
+    acc4 = np.empty((len(steps), 2))
+    kin = np.empty(len(steps))
+    grav = np.empty(len(steps))
+    ela = np.empty(len(steps))
+    for i, (qi, vi, ai) in enumerate(zip(q, v, a, strict=True)):
+        Jx, Jz = link.body_jacobians(qi)
+        com4[i] = link.points(qi)["com4"]
+        vel4[i] = (Jx[3] @ vi, Jz[3] @ vi)
+        ang = qi[:6] + link.phase[3]
+        cc = link.amp[3] * np.cos(ang)
+        ss = link.amp[3] * np.sin(ang)
+        w2 = vi[:6] ** 2
+        acc4[i] = (Jx[3] @ ai - cc @ w2, Jz[3] @ ai - ss @ w2)
+        kin[i], grav[i], ela[i] = dyn.energy(qi, vi)
+    power = f[:, 1] * v[:, IX_X]
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))])
+    return TakeoffSeries(
+        t=t,
+        normal_force=fn,
+        tangential_force=f[:, 1],
+        spring_force=spring,
+        s1=s1,
+        s0=q[:, IX_X],
+        q1=FLAT_FOOT_ANGLE - q[:, IX_G1],
+        trunk_angle=q[:, 3],
+        trunk_com=com4,
+        trunk_velocity=vel4,
+        trunk_acceleration=acc4,
+        kinetic=kin,
+        gravitational=grav,
+        elastic=ela,
+        friction_work=work,
+        modes=tuple(s.mode.name for s in steps),
+        poses=q,
+    )
+
+
+def simulate_takeoff(
+    params: HopperParams,
+    charge: float = 1.0,
+    gravity: float = 9.81,
+    mu_s: float = 1.1,
+    mu_d: float = 0.7,
+    options: IntegratorOptions | None = None,
+) -> tuple[HopperDynamics, StepRecord, Trajectory]:
+    """Release to liftoff; returns the model, the liftoff record and the stance trajectory."""
+    opts = options or IntegratorOptions()
+    dyn = build_dynamics(params, charge, gravity, mu_s, mu_d)
+    start = initial_record(dyn, params, charge)
+    if start.mode.airborne:
+        raise DynamicsError("the crouch does not stand on the ground at release")
+    end, kind, traj = run_phase(dyn, start, opts, lambda k: k == "liftoff", t_max_s=2.0)
+    if kind != "liftoff":
+        raise DynamicsError(f"no liftoff within 2 s (charge {charge:g} too low to hop?)")
+    return dyn, end, traj
+
+
+def _flight_and_landing(
+    dyn: HopperDynamics, liftoff: StepRecord, opts: IntegratorOptions
+) -> tuple[LandingState, float]:
+    link = dyn.linkage
+    traj = Trajectory()
+    flight_start = StepRecord(liftoff.t, liftoff.q, liftoff.v, liftoff.a, liftoff.forces,
+                              ContactMode(airborne=True))
+    if not flight_start.mode.airborne:
+        raise DynamicsError("liftoff record is not airborne")
+    end, kind, traj = run_phase(
+        dyn, flight_start, opts, lambda k: k == "touchdown", t_max_s=liftoff.t + 60.0,
+        trajectory=traj,
+    )
+    if kind != "touchdown":
+        raise DynamicsError("no touchdown within 60 s of flight")
+    flight_t = np.array([s.t for s in traj.steps])
+    flight_com = np.array([link.com(s.q) for s in traj.steps])
+    q, v = end.q, end.v
+    toe_z = float(q[IX_Z])
+    heel = link.point_xy(q, ROW_HEEL)
+    contact_row = None if toe_z <= heel[1] else ROW_HEEL
+    contact = "toe" if contact_row is None else "heel"
+    Jc = np.zeros((2, NQ))
+    if contact_row is None:
+        Jc[0, IX_X] = Jc[1, IX_Z] = 1.0
+        cpt = np.array([q[IX_X], q[IX_Z]])
+    else:
+        Jc = link.point_jacobian(q, contact_row)
+        cpt = heel
+    # Impulse-momentum: plastic normal, Coulomb tangential (stick if inside the cone).
+    v_plus, imp = dyn.impact(q, v, Jc)
+    pt, pn = float(imp[0]), float(imp[1])
+    slid = False
+    if abs(pt) > dyn.mu_s * pn:
+        slid = True
+        vt = float(Jc[0] @ v)
+        sigma = 1.0 if vt > 0.0 else -1.0
+        M = dyn.mass_matrix(q)
+        Ci = link.internal_jacobian(q)
+        n = NQ + 5
+        K = np.zeros((n, n))
+        K[:NQ, :NQ] = M
+        K[:NQ, NQ : NQ + 4] = -Ci.T
+        K[:NQ, NQ + 4] = -(Jc[1] - sigma * dyn.mu_d * Jc[0])
+        K[NQ : NQ + 4, :NQ] = Ci
+        K[NQ + 4, :NQ] = Jc[1]
+        sol = np.linalg.solve(K, np.concatenate([M @ v, np.zeros(5)]))
+        v_plus = sol[:NQ]
+        pn = float(sol[-1])
+        pt = -sigma * dyn.mu_d * pn
+    # Rest state: the robot pivots about the contact point as one body; it tips over the
+    # contact if its forward rotational energy exceeds the barrier of lifting the COM above it.
+    masses = link.mass
+    Jx, Jz = link.body_jacobians(q)
+    pos = np.array([link.points(q)[f"com{i + 1}"] for i in range(6)])
+    vel = np.stack([Jx @ v_plus, Jz @ v_plus], axis=1)
+    rel = pos - cpt
+    ang_mom = float(np.sum(masses * (rel[:, 0] * vel[:, 1] - rel[:, 1] * vel[:, 0])))
+    ang_mom += float(link.inertia @ v_plus[:6])
+    inertia_c = float(np.sum(masses * np.sum(rel * rel, axis=1)) + link.inertia.sum())
+    omega = ang_mom / inertia_c
+    com = link.com(q)
+    r = com - cpt
+    dist = float(np.hypot(r[0], r[1]))
+    mg = link.total_mass * dyn.gravity
+    tip = link.point_xy(q, ROW_TIP)
+    ahead = r[0] > 0.0  # COM already ahead of the contact: it falls forward regardless
+    forward_rotation = omega < 0.0  # clockwise = pitching forward over the contact
+    if ahead:
+        margin = float("inf")
+    elif forward_rotation:
+        margin = 0.5 * inertia_c * omega * omega - mg * (dist - r[1])
+    else:
+        margin = -mg * (dist - r[1])
+    del tip
+    upright = margin <= 0.0
+    energy_after = dyn.energy(q, v_plus)
+    energy_before = dyn.energy(q, v)
+    del energy_after, energy_before
+    state = LandingState(
+        landing_x_m=float(cpt[0]),
+        touchdown_time_s=end.t,
+        contact=contact,
+        impact_normal_ns=pn,
+        impact_tangential_ns=pt,
+        slid_at_impact=slid,
+        upright=upright,
+        tip_margin_j=margin,
+        flight_com=flight_com,
+        flight_t=flight_t,
+    )
+    return state, traj.residual_max
+
+
+def simulate_hop(
+    params: HopperParams,
+    charge: float = 1.0,
+    gravity: float = 9.81,
+    mu_s: float = 1.1,
+    mu_d: float = 0.7,
+    options: IntegratorOptions | None = None,
+    flight: bool = True,
+) -> HopResult:
+    """Predict one hop (SI units): takeoff report, stance series and landing rest state."""
+    opts = options or IntegratorOptions()
+    dyn, lift, traj = simulate_takeoff(params, charge, gravity, mu_s, mu_d, opts)
+    link = dyn.linkage
+    series = _series(dyn, traj)
+    Jc = link.com_jacobian(lift.q)
+    vcom = Jc @ lift.v
+    speed = float(np.hypot(vcom[0], vcom[1]))
+    angle = float(math.atan2(vcom[1], vcom[0]))
+    rng, apex, _ = ballistic(float(vcom[0]), float(vcom[1]), gravity)
+    e0 = series.kinetic[0] + series.gravitational[0] + series.elastic[0]
+    e1 = series.kinetic[-1] + series.gravitational[-1] + series.elastic[-1]
+    energy_error = float(e1 - e0 - series.friction_work[-1])
+    landing = None
+    residual = traj.residual_max
+    if flight:
+        landing, res_f = _flight_and_landing(dyn, lift, opts)
+        residual = max(residual, res_f)
+    n_steps = len(traj.steps)
+    return HopResult(
+        charge=charge,
+        gravity_mps2=gravity,
+        mu_s=mu_s,
+        mu_d=mu_d,
+        spring_energy_j=float(series.elastic[0]),
+        takeoff_speed_mps=speed,
+        takeoff_angle_rad=angle,
+        takeoff_duration_s=float(lift.t),
+        kinetic_energy_j=float(series.kinetic[-1]),
+        range_m=rng,
+        apex_m=apex,
+        slide_m=float(np.max(np.abs(series.s0 - series.s0[0]))),
+        s1_initial_m=float(series.s1[0]),
+        peak_fn_n=float(np.max(series.normal_force)),
+        peak_ft_n=float(np.max(np.abs(series.tangential_force))),
+        trunk_rotation_rad=float(np.ptp(series.trunk_angle)),
+        constraint_residual_max=residual,
+        energy_error_j=energy_error,
+        landed_upright=bool(landing.upright) if landing else False,
+        landing_x_m=landing.landing_x_m if landing else float("nan"),
+        events=tuple(traj.events),
+        series=series,
+        landing=landing,
+        liftoff_q=lift.q,
+        liftoff_v=lift.v,
+        steps=n_steps,
+        evaluations=traj.evaluations,
+    )
+
+
+def plan_charge(
+    params: HopperParams,
+    range_m: float,
+    gravity: float = 9.81,
+    mu_s: float = 1.1,
+    mu_d: float = 0.7,
+    tol_m: float = 1e-3,
+    options: IntegratorOptions | None = None,
+) -> tuple[float, HopResult]:
+    """The charge level whose hop range is ``range_m`` (bisection; range grows with charge)."""
+    if not (math.isfinite(range_m) and range_m > 0.0):
+        raise ConfigError(f"requested range must be positive (m), got {range_m!r}")
+
+    def hop(c: float) -> HopResult:
+        return simulate_hop(params, c, gravity, mu_s, mu_d, options, flight=False)
+
+    hi_res = hop(1.0)
+    if range_m > hi_res.range_m + tol_m:
+        raise ConfigError(
+            f"requested range {range_m:.3f} m exceeds the full-charge range {hi_res.range_m:.3f} m"
+        )
+    lo, hi = 0.0, 1.0
+    lo_range = 0.0
+    best = hi_res
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        try:
+            res = hop(mid)
+            r = res.range_m
+        except DynamicsError:
+            res, r = None, 0.0
+        if res is not None and abs(r - range_m) <= tol_m:
+            return mid, simulate_hop(params, mid, gravity, mu_s, mu_d, options)
+        if r < range_m:
+            lo, lo_range = mid, r
+        else:
+            hi, best = mid, res if res is not None else best
+        if hi - lo < 1e-6:
+            break
+    del lo_range
+    return hi, simulate_hop(params, hi, gravity, mu_s, mu_d, options)

@@ -1,0 +1,79 @@
+"""Every key of every parameter YAML is a declared parameter of that node, of the right type.
+
+ROS 2 silently ignores parameters for a node name that does not match, or that the node never
+declares: this test is the only thing standing between a typo and a robot running on defaults.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+
+from hopper_bringup.nodes import NODE_CLASSES, node_class
+from hopper_bringup.profile import load_parameter_file
+
+CONFIG = Path(__file__).resolve().parents[2] / "hopper_bringup" / "config"
+# Keys a node does not declare but rclpy does for every node.
+BUILTIN = {"use_sim_time", "start_type_description_service"}
+# Construction must not touch hardware: lifecycle nodes are built unconfigured.
+SAFE_OVERRIDES = {"autostart": False}
+
+
+def flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def sections() -> list[tuple[str, str, dict[str, Any]]]:
+    found = []
+    for path in sorted(CONFIG.glob("*.yaml")):
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        if not isinstance(data, dict) or not all(
+            isinstance(v, dict) and "ros__parameters" in v for v in data.values()
+        ):
+            continue  # not a ROS parameter file (e.g. a calibration table read by a node)
+        for node_name, section in data.items():
+            found.append((path.name, node_name, flatten(section["ros__parameters"])))
+    return found
+
+
+def test_there_are_parameter_files() -> None:
+    assert sections(), f"no ROS parameter files in {CONFIG}"
+
+
+@pytest.mark.parametrize(("file_name", "node_name", "params"), sections())
+def test_yaml_keys_are_declared_parameters(
+    ros_context: Context, file_name: str, node_name: str, params: dict[str, Any]
+) -> None:
+    load_parameter_file(CONFIG / file_name)
+    assert node_name in NODE_CLASSES, (
+        f"{file_name}: section {node_name!r} names no node of the stack"
+    )
+    cls = node_class(node_name)
+    overrides = {**params, **{k: v for k, v in SAFE_OVERRIDES.items()}}
+    node = cls(
+        context=ros_context,
+        parameter_overrides=[Parameter(k, value=v) for k, v in overrides.items()],
+    )
+    try:
+        undeclared = [k for k in params if k not in BUILTIN and not node.has_parameter(k)]
+        assert not undeclared, f"{file_name}: {node_name} does not declare {undeclared}"
+        for key, value in params.items():
+            got = node.get_parameter(key).value
+            if isinstance(value, float):
+                assert got == pytest.approx(value)
+            else:
+                assert got == value or list(got) == value, f"{key}: {got!r} != {value!r}"
+    finally:
+        node.destroy_node()

@@ -1,0 +1,82 @@
+"""Process tier: tests start real processes and talk to them over DDS or pseudo-terminals."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+
+Spawn = Callable[..., subprocess.Popen[str]]
+
+
+@pytest.fixture
+def ros_context() -> Iterator[Context]:
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        yield context
+    finally:
+        context.try_shutdown()
+
+
+@pytest.fixture
+def executor(ros_context: Context) -> Iterator[SingleThreadedExecutor]:
+    ex = SingleThreadedExecutor(context=ros_context)
+    try:
+        yield ex
+    finally:
+        ex.shutdown()
+
+
+@pytest.fixture
+def spawn() -> Iterator[Spawn]:
+    """Start a child process (same ROS domain, loopback discovery); stopped with SIGINT after."""
+    children: list[subprocess.Popen[str]] = []
+
+    def start(
+        cmd: list[str], ready_line: str | None = None, timeout_s: float = 30.0
+    ) -> subprocess.Popen[str]:
+        proc = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env=dict(os.environ),
+        )
+        children.append(proc)
+        if ready_line is not None:
+            deadline = time.monotonic() + timeout_s
+            assert proc.stdout is not None
+            while time.monotonic() < deadline:
+                line = proc.stdout.readline()
+                if not line and proc.poll() is not None:
+                    raise RuntimeError(
+                        f"{cmd[0]} exited with {proc.returncode} before {ready_line!r}"
+                    )
+                if ready_line in line:
+                    return proc
+            raise TimeoutError(f"{cmd} did not print {ready_line!r} within {timeout_s} s")
+        return proc
+
+    yield start
+    for proc in children:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()

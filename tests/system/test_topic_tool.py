@@ -1,0 +1,62 @@
+"""The project's `topic` tool (our stand-in for `ros2 topic`) against a running simulator."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import yaml
+from conftest import Spawn
+
+TOPIC = [sys.executable, "-m", "hopper_bringup.topic_tool"]
+
+
+def test_list_echo_hz_pub_against_the_sim(spawn: Spawn) -> None:
+    # Node modules are console_scripts targets with no __main__ block: call main() directly.
+    spawn([sys.executable, "-c", "from hopper_sim.sim_node import main; main()"])
+    listed = subprocess.run(
+        [*TOPIC, "list", "--wait", "3"], capture_output=True, text=True, timeout=60
+    )
+    assert "/servo/states [hopper_msgs/msg/ServoStates]" in listed.stdout, (
+        listed.stdout + listed.stderr
+    )
+
+    echoed = subprocess.run(
+        [*TOPIC, "echo", "servo/states", "--count", "1"], capture_output=True, text=True, timeout=60
+    )
+    assert echoed.returncode == 0, echoed.stderr
+    doc = yaml.safe_load(echoed.stdout.split("---")[0])
+    assert [s["name"] for s in doc["servos"]] == ["screw", "pawl", "righting", "steering"]
+
+    hz = subprocess.run(
+        [*TOPIC, "hz", "board/state", "--window", "2"], capture_output=True, text=True, timeout=60
+    )
+    rate = float(hz.stdout.split(":")[1].split("Hz")[0])
+    assert 15.0 < rate < 25.0, hz.stdout  # published at 20 Hz
+
+    pub = subprocess.run(
+        [
+            *TOPIC,
+            "pub",
+            "servo/commands",
+            "hopper_msgs/msg/ServoCommands",
+            "{commands: []}",
+            "--count",
+            "2",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert pub.returncode == 0 and "published 2 message(s) on /servo/commands" in pub.stdout
+
+
+def test_pub_refuses_an_unknown_field() -> None:
+    out = subprocess.run(
+        [*TOPIC, "pub", "teleop/command", "hopper_msgs/msg/TeleopCommand", "{speed: 3}"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2
+    assert "TeleopCommand has no field 'speed'" in out.stderr

@@ -1,0 +1,146 @@
+"""The ROS packages are consistent: package.xml, setup.py, resources, entry points, interfaces."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import re
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON_PACKAGES = ["hopper_control", "hopper_sim", "hopper_bringup"]
+# package.xml exec_depend keys that are not importable module names.
+NON_MODULE_DEPENDS = {"python3-pytest"}
+ROSDEP_MODULES = {"python3-numpy": "numpy", "python3-serial": "serial", "python3-yaml": "yaml"}
+
+
+def package_xml(pkg: str) -> ET.Element:
+    return ET.parse(ROOT / pkg / "package.xml").getroot()
+
+
+def setup_kwargs(pkg: str) -> dict[str, ast.expr]:
+    tree = ast.parse((ROOT / pkg / "setup.py").read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "setup":
+            return {kw.arg: kw.value for kw in node.keywords if kw.arg}
+    raise AssertionError(f"{pkg}/setup.py has no setup() call")
+
+
+def entry_points(pkg: str) -> list[str]:
+    value = ast.literal_eval(setup_kwargs(pkg)["entry_points"])
+    return list(value["console_scripts"])
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_ament_python_skeleton(pkg: str) -> None:
+    root = package_xml(pkg)
+    assert root.get("format") == "3"
+    assert root.findtext("name") == pkg
+    assert (
+        root.find("export/build_type") is not None
+        and root.findtext("export/build_type") == "ament_python"
+    )
+    assert (ROOT / pkg / "resource" / pkg).is_file(), "ament index marker missing"
+    assert (ROOT / pkg / pkg / "__init__.py").is_file()
+    cfg = (ROOT / pkg / "setup.cfg").read_text(encoding="utf-8")
+    assert f"script_dir=$base/lib/{pkg}" in cfg and f"install_scripts=$base/lib/{pkg}" in cfg
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_setup_py_agrees_with_package_xml(pkg: str) -> None:
+    root = package_xml(pkg)
+    kwargs = setup_kwargs(pkg)
+    source = (ROOT / pkg / "setup.py").read_text(encoding="utf-8")
+    assert re.search(rf'package_name = "{pkg}"', source)
+    assert ast.literal_eval(kwargs["version"]) == root.findtext("version")
+    assert ast.literal_eval(kwargs["license"]) == root.findtext("license")
+    assert ast.literal_eval(kwargs["maintainer"]) == root.findtext("maintainer")
+    assert ast.literal_eval(kwargs["maintainer_email"]) == root.find("maintainer").get("email")
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_every_entry_point_resolves_to_a_main(pkg: str) -> None:
+    eps = entry_points(pkg)
+    assert eps, f"{pkg} has no console_scripts"
+    names = set()
+    for ep in eps:
+        name, _, target = (s.strip() for s in ep.partition("="))
+        module, _, func = target.partition(":")
+        assert name not in names, f"duplicate console script {name}"
+        names.add(name)
+        assert callable(getattr(importlib.import_module(module), func)), ep
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_every_node_module_has_an_entry_point(pkg: str) -> None:
+    targets = {ep.partition("=")[2].strip().partition(":")[0] for ep in entry_points(pkg)}
+    for path in (ROOT / pkg / pkg).glob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        if re.search(r"^class \w+\((Node|LifecycleNode)\)", text, re.M):
+            assert f"{pkg}.{path.stem}" in targets, (
+                f"{path} defines a node but no console_scripts entry"
+            )
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_exec_depends_are_importable(pkg: str) -> None:
+    for dep in package_xml(pkg).findall("exec_depend"):
+        name = dep.text or ""
+        if name in NON_MODULE_DEPENDS:
+            continue
+        module = ROSDEP_MODULES.get(name, name)
+        if name.endswith("_msgs") or name == "rcl_interfaces":
+            module += ".msg"
+        importlib.import_module(module)
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_imported_ros_packages_are_declared(pkg: str) -> None:
+    declared = {d.text for d in package_xml(pkg).findall("exec_depend")}
+    for path in (ROOT / pkg / pkg).glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                top = node.module.split(".")[0]
+                if top.endswith("_msgs") or top in {
+                    "rclpy",
+                    "rcl_interfaces",
+                    "ament_index_python",
+                }:
+                    assert top in declared, f"{path.name} imports {top}, not in {pkg}/package.xml"
+
+
+def test_hopper_msgs_cmake_lists_every_interface_file() -> None:
+    cmake = (ROOT / "hopper_msgs" / "CMakeLists.txt").read_text(encoding="utf-8")
+    listed = set(re.findall(r'"((?:msg|srv|action)/\w+\.(?:msg|srv|action))"', cmake))
+    on_disk = {
+        str(p.relative_to(ROOT / "hopper_msgs"))
+        for kind in ("msg", "srv", "action")
+        for p in (ROOT / "hopper_msgs" / kind).glob(f"*.{kind}")
+    }
+    assert listed == on_disk
+    root = package_xml("hopper_msgs")
+    assert root.findtext("member_of_group") == "rosidl_interface_packages"
+    assert root.get("format") == "3"
+
+
+def test_every_interface_field_is_documented() -> None:
+    """STYLE rule 10: each field and constant line carries a comment (units, frames, meaning)."""
+    undocumented = []
+    for path in sorted((ROOT / "hopper_msgs").glob("*/*.*")):
+        if path.suffix not in {".msg", ".srv", ".action"}:
+            continue
+        block_has_comment = False  # a block of lines under a comment is documented by it
+        for i, line in enumerate(path.read_text(encoding="utf-8").splitlines()):
+            stripped = line.strip()
+            if not stripped or stripped == "---":
+                block_has_comment = False
+                continue
+            if stripped.startswith("#"):
+                block_has_comment = True
+                continue
+            if "#" not in line and not block_has_comment:
+                undocumented.append(f"{path.name}:{i + 1}: {stripped}")
+    assert not undocumented, "\n".join(undocumented)
