@@ -25,7 +25,9 @@ from hopper_core.timebase import ManualClock
 CALS = [
     ServoCalibration(1, "screw", mode=MODE_WHEEL, compliance_margin=1, acceleration=40),
     ServoCalibration(2, "pawl", min_angle=-0.5, max_angle=0.8, compliance_margin=1),
-    ServoCalibration(3, "righting", direction=-1, offset=0.2, compliance_margin=1),
+    ServoCalibration(
+        3, "righting", direction=-1, offset=0.2, min_angle=-2.0, max_angle=2.0, compliance_margin=1
+    ),
     ServoCalibration(4, "steering", min_angle=-1.0, max_angle=1.0, compliance_margin=1),
 ]
 

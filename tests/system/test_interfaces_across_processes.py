@@ -67,8 +67,8 @@ def test_messages_services_and_action_cross_processes(
     while not all_echoed() and time.monotonic() < deadline:
         spin_until(executor, lambda: False, 0.2)
     assert sorted(received) == sorted(sent), f"no echo for {sorted(set(sent) - set(received))}"
-    for name in sent:
-        assert received[name] == sent[name], f"{name} changed crossing processes"
+    for name, msg in sent.items():
+        assert received[name] == msg, f"{name} changed crossing processes"
 
     srvs = importlib.import_module("hopper_msgs.srv")
     for name in interface_names("srv"):

@@ -15,21 +15,29 @@ def test_list_echo_hz_pub_against_the_sim(spawn: Spawn) -> None:
     # Node modules are console_scripts targets with no __main__ block: call main() directly.
     spawn([sys.executable, "-c", "from hopper_sim.sim_node import main; main()"])
     listed = subprocess.run(
-        [*TOPIC, "list", "--wait", "3"], capture_output=True, text=True, timeout=60
+        [*TOPIC, "list", "--wait", "3"], check=False, capture_output=True, text=True, timeout=60
     )
     assert "/servo/states [hopper_msgs/msg/ServoStates]" in listed.stdout, (
         listed.stdout + listed.stderr
     )
 
     echoed = subprocess.run(
-        [*TOPIC, "echo", "servo/states", "--count", "1"], capture_output=True, text=True, timeout=60
+        [*TOPIC, "echo", "servo/states", "--count", "1"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert echoed.returncode == 0, echoed.stderr
     doc = yaml.safe_load(echoed.stdout.split("---")[0])
     assert [s["name"] for s in doc["servos"]] == ["screw", "pawl", "righting", "steering"]
 
     hz = subprocess.run(
-        [*TOPIC, "hz", "board/state", "--window", "2"], capture_output=True, text=True, timeout=60
+        [*TOPIC, "hz", "board/state", "--window", "2"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     rate = float(hz.stdout.split(":")[1].split("Hz")[0])
     assert 15.0 < rate < 25.0, hz.stdout  # published at 20 Hz
@@ -44,6 +52,7 @@ def test_list_echo_hz_pub_against_the_sim(spawn: Spawn) -> None:
             "--count",
             "2",
         ],
+        check=False,
         capture_output=True,
         text=True,
         timeout=60,
@@ -54,6 +63,7 @@ def test_list_echo_hz_pub_against_the_sim(spawn: Spawn) -> None:
 def test_pub_refuses_an_unknown_field() -> None:
     out = subprocess.run(
         [*TOPIC, "pub", "teleop/command", "hopper_msgs/msg/TeleopCommand", "{speed: 3}"],
+        check=False,
         capture_output=True,
         text=True,
         timeout=60,
