@@ -25,6 +25,8 @@ setup(
     entry_points={
         "console_scripts": [
             "monitor = hopper_control.monitor:main",
+            "servo_driver = hopper_control.servo_driver:main",
+            "board_link = hopper_control.board_link:main",
         ],
     },
 )

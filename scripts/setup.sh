@@ -7,7 +7,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
 STATE="$VENV/.hopper"
-PYTHON="${HOPPER_PYTHON:-python3.11}"
+if [ -n "${HOPPER_PYTHON:-}" ]; then PYTHON="$HOPPER_PYTHON"; else PYTHON=python3.11; fi
 
 # One setup at a time per checkout (several shells or agents may call it).
 mkdir -p "$ROOT/.venv"
@@ -18,8 +18,8 @@ die() { echo "setup: ERROR: $*" >&2; exit 1; }
 say() { echo "setup: $*"; }
 
 # --- what the machine must already have -------------------------------------------------
-command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
-command -v "$PYTHON" >/dev/null 2>&1 || die "no Python found; install Python 3.11 (the ROS 2 Kilted wheels are cp311 only)"
+if [ -z "${HOPPER_PYTHON:-}" ] && ! command -v "$PYTHON" >/dev/null 2>&1; then PYTHON=python3; fi
+command -v "$PYTHON" >/dev/null 2>&1 || die "no Python found (${PYTHON}); install Python 3.11 (the ROS 2 Kilted wheels are cp311 only)"
 pyver="$("$PYTHON" -c 'import sys; print("%d.%d" % sys.version_info[:2])')"
 [ "$pyver" = "3.11" ] || die "Python 3.11 is required (the ROS 2 Kilted wheels are cp311), found $pyver at $(command -v "$PYTHON"); set HOPPER_PYTHON=/path/to/python3.11"
 "$PYTHON" -c 'import venv, ensurepip' 2>/dev/null || die "Python $pyver has no venv/ensurepip (Debian: apt-get install python3.11-venv)"
@@ -56,7 +56,7 @@ fi
 
 # --- colcon build ---------------------------------------------------------------------------
 PKGS=(hopper_msgs hopper_control hopper_sim hopper_bringup)
-build_hash="$(cd "$ROOT" && find "${PKGS[@]}" -type f -not -name '*.pyc' -not -path '*/__pycache__/*' -print0 \
+build_hash="$(cd "$ROOT" && find "${PKGS[@]}" -type f -not -name '*.pyc' -not -path '*/__pycache__/*' -not -path '*.egg-info/*' -print0 \
   | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$STATE/build.sha" 2>/dev/null)" != "$build_hash" ] || [ ! -f "$ROOT/install/setup.bash" ]; then
   say "colcon build (${PKGS[*]})"

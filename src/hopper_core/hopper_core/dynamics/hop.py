@@ -27,7 +27,7 @@ from hopper_core.errors import ConfigError, DynamicsError
 from hopper_core.mechanism.linkage import (
     FLAT_FOOT_ANGLE,
     NQ,
-    ROW_HEEL,
+    ROW_TOE,
     ROW_TIP,
     Linkage,
     locked_pose,
@@ -75,8 +75,8 @@ def resolve_gravity(value: str | float) -> float:
 class TakeoffSeries:
     """Time series of the stance (release to liftoff), one sample per accepted step.
 
-    t (s), normal_force / tangential_force (N), spring_force (N), s1 (m, from the toe), s0
-    (m, toe position), q1 (rad, foot tilt), trunk_angle (rad), trunk COM position (m),
+    t (s), normal_force / tangential_force (N), spring_force (N), s1 (m, ahead of the heel
+    H), s0 (m, position of H), q1 (rad, foot tilt, toe up), trunk_angle (rad), trunk COM position (m),
     velocity (m/s) and acceleration (m/s²), each shape (n, 2) for the last three, and the
     energy terms (J) with the cumulative friction work (J).
     """
@@ -105,7 +105,7 @@ class LandingState:
     """Rest state after the landing impact.
 
     ``landing_x_m``: where the first foot point touched (m, ground frame); ``contact``:
-    ``toe`` or ``heel``; ``impact_*``: impulses (N·s); ``upright``: the robot settles on its
+    ``heel`` (H) or ``toe``; ``impact_*``: impulses (N·s); ``upright``: the robot settles on its
     foot (``False``: it tips over and needs self-righting); ``tip_margin_j``: energy (J) left
     over the tipping barrier (> 0 tips over).
     """
@@ -218,7 +218,7 @@ def _series(dyn: HopperDynamics, traj: Trajectory) -> TakeoffSeries:
     v = np.array([s.v for s in steps])
     a = np.array([s.a for s in steps])
     fn = f[:, 0]
-    s1 = np.where(fn > 0.0, -f[:, 2] / np.where(fn > 0.0, fn, 1.0), 0.0)
+    s1 = np.where(fn > 0.0, f[:, 2] / np.where(fn > 0.0, fn, 1.0), 0.0)
     spring = np.array([link.spring_force(x) for x in q])
     com4 = np.empty((len(steps), 2))
     vel4 = np.empty((len(steps), 2))
@@ -245,7 +245,7 @@ def _series(dyn: HopperDynamics, traj: Trajectory) -> TakeoffSeries:
         spring_force=spring,
         s1=s1,
         s0=q[:, IX_X],
-        q1=FLAT_FOOT_ANGLE - q[:, IX_G1],
+        q1=q[:, IX_G1] - FLAT_FOOT_ANGLE,
         trunk_angle=q[:, 3],
         trunk_com=com4,
         trunk_velocity=vel4,
@@ -297,17 +297,17 @@ def _flight_and_landing(
     flight_t = np.array([s.t for s in traj.steps])
     flight_com = np.array([link.com(s.q) for s in traj.steps])
     q, v = end.q, end.v
-    toe_z = float(q[IX_Z])
-    heel = link.point_xy(q, ROW_HEEL)
-    contact_row = None if toe_z <= heel[1] else ROW_HEEL
-    contact = "toe" if contact_row is None else "heel"
+    heel_z = float(q[IX_Z])
+    toe = link.point_xy(q, ROW_TOE)
+    contact_row = None if heel_z <= toe[1] else ROW_TOE
+    contact = "heel" if contact_row is None else "toe"
     Jc = np.zeros((2, NQ))
     if contact_row is None:
         Jc[0, IX_X] = Jc[1, IX_Z] = 1.0
         cpt = np.array([q[IX_X], q[IX_Z]])
     else:
         Jc = link.point_jacobian(q, contact_row)
-        cpt = heel
+        cpt = toe
     # Impulse-momentum: plastic normal, Coulomb tangential (stick if inside the cone).
     v_plus, imp = dyn.impact(q, v, Jc)
     pt, pn = float(imp[0]), float(imp[1])

@@ -8,7 +8,7 @@ The paper's Lagrange equations with multipliers, differentiated twice (index red
 ``C`` stacks the loop closure Φq (2 rows), the gear rows Ψq (2 rows) and the ground rows of
 the contact mode: zH = 0 (multiplier Fn, N), xH = s0 fixed while sticking (Ft, N) and γ1 = π
 while the foot is flat (τ, N·m, the moment of the normal-force distribution about H, so that
-s1 = −τ/Fn). While sliding, friction Ft = −σ μd Fn enters through the column ``f`` coupled to
+s1 = τ/Fn, the centre of pressure ahead of the heel H). While sliding, friction Ft = −σ μd Fn enters through the column ``f`` coupled to
 Fn, which makes the matrix unsymmetric. ``Q`` holds gravity, the springs and the
 velocity-product terms; ``γ`` the velocity-product terms of Φ̈ = 0.
 """
@@ -40,7 +40,7 @@ IX_G1, IX_X, IX_Z = 0, 6, 7
 class ContactMode:
     """Which ground constraints hold.
 
-    ``airborne``: no contact. ``flat``: foot flat (γ1 = π), else tilting about the toe H.
+    ``airborne``: no contact. ``flat``: foot flat (γ1 = 0), else tilting about the heel H.
     ``stick``: H held at ``x_stick_m``, else sliding in direction ``sigma`` (+1 forward).
     """
 
@@ -88,8 +88,8 @@ class GroundForces:
 
     @property
     def s1_m(self) -> float:
-        """Where the normal force acts, measured back from the toe H (m); 0 without contact."""
-        return -self.moment_nm / self.normal_n if self.normal_n > 0.0 else 0.0
+        """Where the normal force acts, measured forward from the heel H (m); 0 without contact."""
+        return self.moment_nm / self.normal_n if self.normal_n > 0.0 else 0.0
 
 
 class HopperDynamics:

@@ -22,7 +22,7 @@ import numpy.typing as npt
 
 from hopper_core.errors import DivergenceError, DynamicsError
 from hopper_core.dynamics.model import FLIGHT, IX_G1, IX_X, IX_Z, ContactMode, HopperDynamics
-from hopper_core.mechanism.linkage import FLAT_FOOT_ANGLE, NQ, ROW_HEEL
+from hopper_core.mechanism.linkage import FLAT_FOOT_ANGLE, NQ, ROW_TOE
 
 __all__ = [
     "EventRecord",
@@ -119,14 +119,14 @@ def event_values(dyn: HopperDynamics, rec: StepRecord) -> dict[str, float]:
     """Event functions of the record's mode; each is > 0 while the mode is valid."""
     mode = rec.mode
     if mode.airborne:
-        heel_z = float(dyn.linkage.point_xy(rec.q, ROW_HEEL)[1])
-        return {"touchdown": min(float(rec.q[IX_Z]), heel_z)}
+        toe_z = float(dyn.linkage.point_xy(rec.q, ROW_TOE)[1])
+        return {"touchdown": min(float(rec.q[IX_Z]), toe_z)}
     fn, ft, tau = (float(x) for x in rec.forces)
     out = {"liftoff": fn}
     if mode.flat:
-        out["tilt"] = -tau
+        out["tilt"] = tau
     else:
-        out["heel_down"] = FLAT_FOOT_ANGLE - float(rec.q[IX_G1])
+        out["toe_down"] = float(rec.q[IX_G1]) - FLAT_FOOT_ANGLE
     if mode.stick:
         out["slip"] = dyn.mu_s * fn - abs(ft)
     elif dyn.mu_s > 0.0 or dyn.mu_d > 0.0:
@@ -147,10 +147,17 @@ def _with(mode: ContactMode, **changes: object) -> ContactMode:
 
 
 def select_mode(
-    dyn: HopperDynamics, q: FloatArray, v: FloatArray, proposal: ContactMode
+    dyn: HopperDynamics,
+    q: FloatArray,
+    v: FloatArray,
+    proposal: ContactMode,
+    frozen: set[str] | None = None,
 ) -> ContactMode:
     """The consistent contact mode nearest ``proposal`` at (q, q̇) (Coulomb + unilateral)."""
     mode = proposal
+    # A flag flipped once is not flipped back: at an event both sides are consistent to
+    # round-off and re-testing them would cycle.
+    flipped: set[str] = set(frozen or ())
     for _ in range(8):
         if mode.airborne:
             return mode
@@ -161,26 +168,32 @@ def select_mode(
         if fn < 0.0:
             mode = FLIGHT
             continue
-        if mode.flat and -tau < 0.0:
-            mode = _with(mode, flat=False)
-            continue
-        if not mode.flat and float(q[IX_G1]) >= FLAT_FOOT_ANGLE and a[IX_G1] > 0.0:
-            mode = _with(mode, flat=True)
-            continue
-        if mode.stick and abs(ft) > dyn.mu_s * fn:
-            mode = _with(mode, stick=False, sigma=-1 if ft > 0.0 else 1)
-            continue
-        if not mode.stick and mode.sigma * float(v[IX_X]) <= 0.0:
-            # At rest tangentially: sticking wins if the static bound holds.
-            trial = _with(mode, stick=True, sigma=0, x_stick_m=float(q[IX_X]))
-            _, ft_trial = dyn.solve(q, v, trial)
-            if abs(float(ft_trial[1])) <= dyn.mu_s * float(ft_trial[0]):
-                mode = trial
+        if "flat" not in flipped:
+            if mode.flat and tau < 0.0:
+                mode = _with(mode, flat=False)
+                flipped.add("flat")
                 continue
-            sigma = -1 if ft_trial[1] > 0.0 else 1
-            if sigma != mode.sigma:
-                mode = _with(mode, sigma=sigma)
+            if not mode.flat and float(q[IX_G1]) <= FLAT_FOOT_ANGLE and a[IX_G1] < 0.0:
+                mode = _with(mode, flat=True)
+                flipped.add("flat")
                 continue
+        if "stick" not in flipped:
+            if mode.stick and abs(ft) > dyn.mu_s * fn:
+                mode = _with(mode, stick=False, sigma=-1 if ft > 0.0 else 1)
+                flipped.add("stick")
+                continue
+            if not mode.stick and mode.sigma * float(v[IX_X]) <= 0.0:
+                # At rest tangentially: sticking wins if the static bound holds.
+                trial = _with(mode, stick=True, sigma=0, x_stick_m=float(q[IX_X]))
+                _, ft_trial = dyn.solve(q, v, trial)
+                flipped.add("stick")
+                if abs(float(ft_trial[1])) <= dyn.mu_s * float(ft_trial[0]):
+                    mode = trial
+                    continue
+                sigma = -1 if ft_trial[1] > 0.0 else 1
+                if sigma != mode.sigma:
+                    mode = _with(mode, sigma=sigma)
+                    continue
         return mode
     raise DynamicsError(f"no consistent contact mode near {proposal.name}")
 
@@ -194,13 +207,14 @@ def _transition(
     if kind == "liftoff":
         return FLIGHT, v
     if kind == "tilt":
-        return select_mode(dyn, rec.q, v, _with(mode, flat=False)), v
+        return select_mode(dyn, rec.q, v, _with(mode, flat=False), frozen={"flat"}), v
     if kind == "slip":
         sigma = -1 if rec.forces[1] > 0.0 else 1
-        return select_mode(dyn, rec.q, v, _with(mode, stick=False, sigma=sigma)), v
+        proposal = _with(mode, stick=False, sigma=sigma)
+        return select_mode(dyn, rec.q, v, proposal, frozen={"stick"}), v
     if kind == "stick":
         return select_mode(dyn, rec.q, v, _with(mode, stick=True, sigma=0)), v
-    if kind == "heel_down":
+    if kind == "toe_down":
         flat = _with(mode, flat=True)
         rows = np.zeros((1, NQ))
         rows[0, IX_G1] = 1.0
@@ -209,7 +223,7 @@ def _transition(
         for i, r in enumerate(held):
             extra[i, r] = 1.0
         v_plus, _ = dyn.impact(rec.q, v, np.vstack([extra, rows]))
-        return select_mode(dyn, rec.q, v_plus, flat), v_plus
+        return select_mode(dyn, rec.q, v_plus, flat, frozen={"flat"}), v_plus
     raise DynamicsError(f"unknown event {kind!r}")
 
 

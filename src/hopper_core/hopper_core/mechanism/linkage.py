@@ -1,15 +1,15 @@
 """Geometry and kinematics of the geared six-bar (paper §2, §3.2).
 
-Topology (reconstructed; the paper's Figure 2 was lost): bar 1 foot (toe H to heel, ankle A),
+Topology (reconstructed; the paper's Figure 2 was lost): bar 1 foot (heel H to toe, ankle A),
 bar 2 shank A→B, bar 3 thigh B→C, bar 4 trunk C→D→tip, bar 5 D→E (length set by the power
 screw), bar 6 G→E with G on the foot. Six revolute joints A, B, C, D, E, G; gear 2' (centre A)
 meshes 6' (centre G) on the foot, gear 3' (centre C) meshes 5' (centre D) on the trunk. The
 springs run from the knee B to P on the extension 6'' of bar 6 beyond E.
 
 Coordinates ``q = [γ1, γ2, γ3, γ4, γ5, γ6, xH, zH]``: absolute bar angles (rad, counter-clockwise
-from +x) and the toe H. x points in the hop direction, z up. The foot's axis runs from the toe
-back to the heel, so the foot is flat at γ1 = π; the paper's tilt q1 = π − γ1 ≥ 0 lifts the heel.
-``xH`` is the paper's s0; ``zH`` is 0 while the foot touches the ground.
+from +x) and the heel joint H. x points in the hop direction, z up. The foot's axis runs from H
+forward to the toe, so the flat foot has γ1 = q1 = 0 and tilting about H (q1 > 0) lifts the toe,
+as in the paper. ``xH`` is the paper's s0; ``zH`` is 0 while the foot touches the ground.
 
 Constraints (the paper's Φ and Ψ):
   Φ = (D + l5 e5) − (G + l6 e6) = 0                       (loop closure, 2 rows)
@@ -32,7 +32,7 @@ from hopper_core.params import HopperParams
 __all__ = [
     "NQ",
     "ROW_B",
-    "ROW_HEEL",
+    "ROW_TOE",
     "ROW_LOOP",
     "ROW_P",
     "FLAT_FOOT_ANGLE",
@@ -47,13 +47,13 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 
 NQ = 8  #: coordinates γ1..γ6, xH, zH
-FLAT_FOOT_ANGLE = math.pi  #: γ1 of the flat foot (rad)
+FLAT_FOOT_ANGLE = 0.0  #: γ1 of the flat foot (rad)
 
 # Rows of the point table. 0..5 are the bar COMs; the loop row has no H term.
-ROW_B, ROW_P, ROW_LOOP, ROW_HEEL = 6, 7, 8, 9
+ROW_B, ROW_P, ROW_LOOP, ROW_TOE = 6, 7, 8, 9
 ROW_A, ROW_C, ROW_D, ROW_E, ROW_G, ROW_TIP = 10, 11, 12, 13, 14, 15
 N_HOT = 9  #: rows the dynamics evaluate every call (COMs, B, P, loop)
-POINT_NAMES = ("A", "B", "C", "D", "E", "G", "P", "heel", "tip")
+POINT_NAMES = ("A", "B", "C", "D", "E", "G", "P", "toe", "tip")
 
 
 class Phase(enum.Enum):
@@ -104,10 +104,10 @@ class Linkage:
         self.l5_m = float(l5_m)
         n_rows = 16
         z = np.zeros((n_rows, 6), dtype=np.complex128)
-        # Foot angles are "up from the sole"; the foot axis points toe→heel, so up is −angle.
-        A = _term(p.foot_ankle_distance_m, -p.foot_ankle_elevation_rad)
-        G = _term(p.foot_gear_pivot_distance_m, -p.foot_gear_pivot_elevation_rad)
-        z[0, 0] = _term(p.h1_m, -p.theta1_rad)
+        # Foot angles are "up from the sole", counter-clockwise from the heel→toe axis.
+        A = _term(p.foot_ankle_distance_m, p.foot_ankle_elevation_rad)
+        G = _term(p.foot_gear_pivot_distance_m, p.foot_gear_pivot_elevation_rad)
+        z[0, 0] = _term(p.h1_m, p.theta1_rad)
         z[1, 0] = A
         z[1, 1] = _term(p.h2_m, p.theta2_rad)
         z[2, 0], z[2, 1] = A, p.l2_m
@@ -124,7 +124,7 @@ class Linkage:
         z[ROW_LOOP, 0] = A - G
         z[ROW_LOOP, 1], z[ROW_LOOP, 2], z[ROW_LOOP, 3] = p.l2_m, p.l3_m, p.l4_m
         z[ROW_LOOP, 4], z[ROW_LOOP, 5] = self.l5_m, -p.l6_m
-        z[ROW_HEEL, 0] = p.foot_sole_length_m
+        z[ROW_TOE, 0] = p.foot_sole_length_m
         z[ROW_A, 0] = A
         z[ROW_C, 0], z[ROW_C, 1], z[ROW_C, 2] = A, p.l2_m, p.l3_m
         z[ROW_D] = z[ROW_C]
@@ -161,12 +161,12 @@ class Linkage:
         return np.array([q[6] + x, q[7] + zc])
 
     def points(self, q: FloatArray) -> dict[str, FloatArray]:
-        """Named joint and feature points (m): H, A, B, C, D, E, G, P, heel, tip, com1..com6."""
+        """Named joint and feature points (m): H, A, B, C, D, E, G, P, toe, tip, com1..com6."""
         ang = q[:6] + self.phase
         xs = q[6] + (self.amp * np.cos(ang)).sum(axis=1)
         zs = q[7] + (self.amp * np.sin(ang)).sum(axis=1)
         rows = {"A": ROW_A, "B": ROW_B, "C": ROW_C, "D": ROW_D, "E": ROW_E, "G": ROW_G}
-        rows |= {"P": ROW_P, "heel": ROW_HEEL, "tip": ROW_TIP}
+        rows |= {"P": ROW_P, "toe": ROW_TOE, "tip": ROW_TIP}
         out = {name: np.array([xs[r], zs[r]]) for name, r in rows.items()}
         out["H"] = np.array([q[6], q[7]])
         for i in range(6):

@@ -39,7 +39,7 @@ def _p(key: str, field: str, unit: str, lower: float, upper: float, description:
 
 #: Every parameter the model needs; the YAML must hold exactly these keys.
 SPEC: tuple[ParamSpec, ...] = (
-    _p("foot.sole_length", "foot_sole_length_m", "m", 0.01, 1.0, "L1: toe H to heel"),
+    _p("foot.sole_length", "foot_sole_length_m", "m", 0.01, 1.0, "L1: heel H to toe"),
     _p("foot.ankle_distance", "foot_ankle_distance_m", "m", 0.01, 1.0, "l1 = |HA|"),
     _p("foot.ankle_elevation", "foot_ankle_elevation_rad", "deg", -45, 45, "A above the sole"),
     _p("foot.gear_pivot_distance", "foot_gear_pivot_distance_m", "m", 0.0, 1.0, "|HG|"),

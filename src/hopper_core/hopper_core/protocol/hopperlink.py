@@ -95,8 +95,6 @@ def cobs_decode(data: bytes) -> bytes:
         if code == 0:
             raise ProtocolError("zero byte inside a COBS block")
         end = i + code
-        if end > n + (0 if code == 255 else 1) - 1 + 1 and end > n:
-            raise ProtocolError("COBS block runs past the frame")
         if end > n:
             raise ProtocolError("COBS block runs past the frame")
         out += data[i + 1 : end]

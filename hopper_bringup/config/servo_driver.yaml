@@ -1,0 +1,17 @@
+servo_driver:
+  ros__parameters:
+    autostart: true
+    port: /dev/serial/by-id/usb-hopper-servo-bus   # adapter by id, so a replug finds it again
+    baud: 1000000                # bps
+    echo: false                  # true for adapters that loop TX back onto RX
+    rts_direction: false         # true for a bare half-duplex UART switched by RTS
+    calibration_file: ""         # "" = hopper_bringup/config/servos.yaml
+    poll_rate_hz: 50.0           # Hz, fast poll + servo/states
+    slow_period_s: 1.0           # s, voltage/temperature/RAM check of every servo
+    retries: 2
+    latency_margin_s: 0.005      # s, added to each wire-time deadline (USB adapter latency)
+    offline_probe_s: 0.5         # s
+    reconnect_min_s: 0.1         # s
+    reconnect_max_s: 0.5         # s
+    diagnostics_period_s: 1.0    # s
+    frame_id: servo_bus

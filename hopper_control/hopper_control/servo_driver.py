@@ -1,0 +1,348 @@
+"""servo_driver: the CDS5500 bus as a lifecycle node (thin adapter around hopper_core).
+
+Publishes ``servo/states`` (hopper_msgs/ServoStates) at ``poll_rate_hz`` and ``diagnostics``
+at 1 Hz and at once when the level changes; obeys ``servo/commands``; services
+``servo/set_torque`` and ``servo/clear_errors``. The port is opened in on_configure and
+released (torque off) in on_cleanup/on_shutdown; a lost port is reopened by the core driver
+with backoff while the node stays active.
+
+Every callback does bounded serial I/O only (each transaction has a wire-time deadline and a
+retry budget); nothing waits on another callback. One mutually exclusive callback group.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+)
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import Node, State, TransitionCallbackReturn
+
+from hopper_core.cli.realtime import SystemClock
+from hopper_core.drivers.servo_bus import Command, Health, ServoBusDriver, ServoReading
+from hopper_core.drivers.servo_config import BusSettings, load_calibration
+from hopper_core.errors import CommandError, HopperError
+from hopper_core.transport import SerialTransport
+from hopper_msgs.msg import ErrorCode, ServoCommands, ServoState, ServoStates
+from hopper_msgs.srv import ClearServoErrors, SetServoTorque
+
+_T = ParameterType
+
+
+def _default_calibration() -> str:
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return str(Path(get_package_share_directory("hopper_bringup")) / "config" / "servos.yaml")
+    except Exception:  # noqa: BLE001 - no index: the user must set the parameter
+        return ""
+
+
+# name: (default, type, description with units, range (lo, hi) or None)
+PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
+    "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
+    "port": ("/dev/ttyUSB0", _T.PARAMETER_STRING, "serial device, pty or pyserial URL", None),
+    "baud": (1_000_000, _T.PARAMETER_INTEGER, "bus baud rate, bps (UP-Tech list)", (9600, 1_000_000)),
+    "echo": (False, _T.PARAMETER_BOOL, "adapter echoes TX on RX (discard the echo)", None),
+    "rts_direction": (False, _T.PARAMETER_BOOL, "drive the half-duplex direction with RTS", None),
+    "calibration_file": ("", _T.PARAMETER_STRING, "servo calibration YAML (servos.yaml); '' = hopper_bringup's", None),
+    "poll_rate_hz": (50.0, _T.PARAMETER_DOUBLE, "fast poll (position, speed, load) and publish rate, Hz", (1.0, 500.0)),
+    "slow_period_s": (1.0, _T.PARAMETER_DOUBLE, "slow poll (voltage, temperature, RAM check) of every servo, s", (0.05, 60.0)),
+    "retries": (2, _T.PARAMETER_INTEGER, "extra attempts per transaction", (0, 10)),
+    "latency_margin_s": (0.005, _T.PARAMETER_DOUBLE, "adapter/OS latency added to each wire-time deadline, s", (0.0001, 0.1)),
+    "offline_probe_s": (0.5, _T.PARAMETER_DOUBLE, "PING period of a servo that stopped answering, s", (0.01, 60.0)),
+    "reconnect_min_s": (0.1, _T.PARAMETER_DOUBLE, "first reconnect backoff, s", (0.01, 10.0)),
+    "reconnect_max_s": (0.5, _T.PARAMETER_DOUBLE, "largest reconnect backoff, s", (0.01, 60.0)),
+    "diagnostics_period_s": (1.0, _T.PARAMETER_DOUBLE, "diagnostics publication period, s", (0.1, 60.0)),
+    "frame_id": ("servo_bus", _T.PARAMETER_STRING, "header.frame_id of servo/states", None),
+}
+
+
+def _descriptor(name: str, ptype: int, text: str, bounds: tuple[float, float] | None) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=name, type=ptype, description=text)
+    if bounds is not None and ptype == _T.PARAMETER_INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=0)]
+    elif bounds is not None and ptype == _T.PARAMETER_DOUBLE:
+        d.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)]
+    return d
+
+
+class ServoDriverNode(Node):
+    """Lifecycle node owning one CDS5500 bus."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("servo_driver", **kwargs)
+        for name, (default, ptype, text, bounds) in PARAMETERS.items():
+            self.declare_parameter(name, default, _descriptor(name, ptype, text, bounds))
+        self._group = MutuallyExclusiveCallbackGroup()
+        self._clock = SystemClock()
+        self._driver: ServoBusDriver | None = None
+        self._active = False
+        self._timers: list[Any] = []
+        self._last_level: int | None = None
+        self.last_refusal = ""
+        self._states_pub: Any = None
+        self._diag_pub: Any = None
+        self._entities: list[Any] = []
+        if self.get_parameter("autostart").value:
+            self._autostart = self.create_timer(0.0, self._on_autostart, callback_group=self._group)
+
+    def _on_autostart(self) -> None:
+        self._autostart.cancel()
+        self.destroy_timer(self._autostart)
+        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            self.trigger_activate()
+
+    def _p(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    # ----- lifecycle ------------------------------------------------------------------------
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        try:
+            cal_file = self._p("calibration_file") or _default_calibration()
+            calibrations = load_calibration(cal_file)
+            settings = BusSettings(
+                port=self._p("port"), baud=self._p("baud"), echo=self._p("echo"),
+                rts_direction=self._p("rts_direction"), retries=self._p("retries"),
+                latency_margin_s=self._p("latency_margin_s"), slow_period_s=self._p("slow_period_s"),
+                offline_probe_s=self._p("offline_probe_s"), reconnect_min_s=self._p("reconnect_min_s"),
+                reconnect_max_s=self._p("reconnect_max_s"),
+            )
+        except HopperError as e:
+            self.get_logger().error(f"configuration refused: {e}")
+            return TransitionCallbackReturn.FAILURE
+        clock = self._clock
+
+        def factory() -> SerialTransport:
+            return SerialTransport(settings.port, settings.baud, clock, echo=settings.echo,
+                                   rts_direction=settings.rts_direction)
+
+        self._driver = ServoBusDriver(
+            factory, clock, clock.sleep, settings, calibrations, log=self.get_logger().info
+        )
+        self._states_pub = self.create_lifecycle_publisher(ServoStates, "servo/states", 10)
+        self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "diagnostics", 10)
+        self._entities = [
+            self.create_subscription(ServoCommands, "servo/commands", self._on_commands, 10,
+                                     callback_group=self._group),
+            self.create_service(SetServoTorque, "servo/set_torque", self._on_set_torque,
+                                callback_group=self._group),
+            self.create_service(ClearServoErrors, "servo/clear_errors", self._on_clear_errors,
+                                callback_group=self._group),
+        ]
+        self._driver.open()  # a missing port is not a failure: the driver keeps retrying
+        if not self._driver.connected:
+            self.get_logger().warning(f"servo bus not connected yet: {self._driver.last_error}")
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        self._active = True
+        period = 1.0 / float(self._p("poll_rate_hz"))
+        self._timers = [
+            self.create_timer(period, self._on_poll, callback_group=self._group),
+            self.create_timer(float(self._p("diagnostics_period_s")), self._publish_diagnostics,
+                              callback_group=self._group),
+        ]
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self._active = False
+        self._drop_timers()
+        if self._driver is not None and self._driver.connected:
+            try:
+                self._driver.set_torque([], False)
+            except HopperError as e:
+                self.get_logger().warning(f"torque off on deactivate failed: {e}")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _drop_timers(self) -> None:
+        for t in self._timers:
+            t.cancel()
+            self.destroy_timer(t)
+        self._timers = []
+
+    def release(self) -> None:
+        """Stop polling, free the servos and close the port (idempotent)."""
+        self._active = False
+        self._drop_timers()
+        if self._driver is not None:
+            self._driver.close(torque_off=True)
+            self._driver = None
+        for e in self._entities:
+            if hasattr(e, "topic_name"):
+                self.destroy_subscription(e)
+            else:
+                self.destroy_service(e)
+        self._entities = []
+        for pub in (self._states_pub, self._diag_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self._states_pub = self._diag_pub = None
+
+    @property
+    def driver(self) -> ServoBusDriver | None:
+        return self._driver
+
+    # ----- callbacks --------------------------------------------------------------------------
+    def _on_poll(self) -> None:
+        if self._driver is None:
+            return
+        try:
+            self._driver.step()
+        except HopperError as e:  # the driver handles bus faults; this is a last guard
+            self.get_logger().error(f"poll failed: {e}")
+        self._publish_states()
+        level, _ = self._driver.health()
+        if level != self._last_level:
+            self._publish_diagnostics()
+
+    def _stamp(self, t_mono: float) -> Time:
+        now_ns = self.get_clock().now().nanoseconds
+        if not math.isfinite(t_mono):
+            return Time()
+        ns = now_ns - int((self._clock.monotonic() - t_mono) * 1e9)
+        return Time(sec=max(ns, 0) // 1_000_000_000, nanosec=max(ns, 0) % 1_000_000_000)
+
+    def _publish_states(self) -> None:
+        assert self._driver is not None
+        msg = ServoStates()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = str(self._p("frame_id"))
+        msg.servos = [self._state_msg(r) for r in self._driver.states]
+        self._states_pub.publish(msg)
+
+    def _state_msg(self, r: ServoReading) -> ServoState:
+        s = ServoState()
+        s.id, s.name, s.mode = r.id, r.name, r.mode
+        s.online, s.torque_enabled, s.moving = r.online, r.torque_enabled, r.moving
+        if r.online:
+            s.position, s.velocity, s.load = r.position, r.velocity, r.load
+            s.voltage, s.temperature = r.voltage, r.temperature
+        else:
+            s.position = s.velocity = s.load = s.voltage = s.temperature = math.nan
+        s.raw_position = int(r.raw_position) & 0xFFFF
+        s.error = int(r.error) & 0xFF
+        s.stamp = self._stamp(r.stamp)
+        s.slow_stamp = self._stamp(r.slow_stamp)
+        return s
+
+    def _on_commands(self, msg: ServoCommands) -> None:
+        if not self._active or self._driver is None:
+            self.get_logger().warning("servo/commands ignored: node not active")
+            return
+        batch = [
+            Command(c.id, c.mode, c.goal, c.speed, c.torque_limit, c.torque_enable)
+            for c in msg.commands
+        ]
+        try:
+            self._driver.apply(batch)
+        except CommandError as e:
+            self.last_refusal = f"refused: {e}"
+            self.get_logger().warning(f"servo command refused: {e}")
+        except HopperError as e:
+            self.last_refusal = f"not executed: {e}"
+            self.get_logger().warning(f"servo command not executed: {e}")
+
+    def _on_set_torque(self, req: SetServoTorque.Request, res: SetServoTorque.Response) -> Any:
+        res.error_code, res.error_msg = self._service(
+            lambda d: d.set_torque(list(req.ids), bool(req.enable))
+        )
+        return res
+
+    def _on_clear_errors(self, req: ClearServoErrors.Request, res: ClearServoErrors.Response) -> Any:
+        res.error_code, res.error_msg = self._service(lambda d: d.clear_errors(list(req.ids)))
+        return res
+
+    def _service(self, call: Any) -> tuple[int, str]:
+        if not self._active or self._driver is None:
+            return ErrorCode.HARDWARE_FAULT, "servo_driver is not active"
+        try:
+            call(self._driver)
+        except CommandError as e:
+            return ErrorCode.INVALID_ARGUMENT, str(e)
+        except TimeoutError as e:
+            return ErrorCode.TIMEOUT, str(e)
+        except HopperError as e:
+            return ErrorCode.HARDWARE_FAULT, str(e)
+        return ErrorCode.NONE, ""
+
+    def _publish_diagnostics(self) -> None:
+        if self._driver is None or self._diag_pub is None:
+            return
+        d = self._driver
+        level, message = d.health()
+        self._last_level = level
+        c = d.counters
+        bus = DiagnosticStatus()
+        bus.level = bytes([int(level)])
+        bus.name = f"{self.get_name()}: bus"
+        bus.hardware_id = d.settings.port
+        bus.message = message
+        values = {
+            "connected": str(d.connected),
+            "transactions": c.transactions, "timeouts": c.timeouts,
+            "checksum_errors": c.checksum_errors, "retries": c.retries, "failures": c.failures,
+            "refused": c.refused, "brownouts": c.brownouts, "reconnects": c.reconnects,
+            "disconnects": c.disconnects, "commands_sent": c.commands_sent,
+            "commands_refused": c.commands_refused,
+            "latency_mean_ms": f"{c.latency_mean_s * 1e3:.3f}",
+            "latency_max_ms": f"{c.latency_max_s * 1e3:.3f}",
+            "last_refusal": self.last_refusal,
+        }
+        bus.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [bus]
+        for r in d.states:
+            s = DiagnosticStatus()
+            ok = r.online and not r.error
+            s.level = bytes([int(Health.OK if ok else Health.WARN if d.connected else Health.ERROR)])
+            s.name = f"{self.get_name()}: servo {r.name}"
+            s.hardware_id = f"cds5500 id {r.id}"
+            s.message = "ok" if ok else ("offline" if not r.online else f"alarm 0x{r.error:02X}")
+            sc = d.servo_counters(r.id)
+            s.values = [KeyValue(key=k, value=str(v)) for k, v in {
+                "timeouts": sc.timeouts, "checksum_errors": sc.checksum_errors,
+                "retries": sc.retries, "brownouts": sc.brownouts,
+                "voltage_V": r.voltage, "temperature_degC": r.temperature,
+            }.items()]
+            array.status.append(s)
+        self._diag_pub.publish(array)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = ServoDriverNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.release()  # torque off and port closed, whatever state the node was in
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

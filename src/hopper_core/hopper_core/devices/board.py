@@ -1,0 +1,223 @@
+"""Wire-level emulation of the MultiFLEX2-AVR board speaking hopper-link (firmware side).
+
+Pure: time comes in as arguments, randomness from an injected :class:`random.Random`. The
+in-process API is what a simulator drives: :meth:`BoardEmulator.set_sensor` (SI values of the
+named ADC channels), :attr:`BoardEmulator.digital_inputs`, and, optionally, an emulated servo
+bus behind the tunnel. Served on a pseudo-terminal by :mod:`hopper_core.devices.pty_server`.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+from hopper_core.devices.servo_bus import ServoBusEmulator
+from hopper_core.errors import ProtocolError
+from hopper_core.protocol import hopperlink as hl
+from hopper_core.protocol.hopperlink import AckStatus, MsgType
+
+FIRMWARE = "hopper-fw-emu 1.0.0"
+REPORT_PERIOD = 0.05  # s, 20 Hz sensor reports
+HEARTBEAT_PERIOD = 0.2  # s, board -> host
+HOST_TIMEOUT = 1.0  # s without a host frame -> safe state (fault LED, tunnel closed)
+LINK_BAUD = 115_200  # the board's USB-serial bridge
+BITS_PER_BYTE = 10
+
+DI_PAWL_ENGAGED = 1
+DI_NUT_RETRACTED = 2
+DI_NUT_EXTENDED = 4
+DI_FOOT_CONTACT = 8
+DI_UPRIGHT = 16
+DO_CAMERA_POWER = 1
+DO_LED_STATUS = 2
+DO_LED_FAULT = 4
+DO_MASK = DO_CAMERA_POWER | DO_LED_STATUS | DO_LED_FAULT
+
+#: The board's ADC channels (10-bit, calibrated scale/offset as the firmware reports them).
+CHANNELS: tuple[hl.AdcChannel, ...] = (
+    hl.AdcChannel("solar_voltage", "V", 25.0 / 1023, 0.0),
+    hl.AdcChannel("solar_current", "A", 2.0 / 1023, 0.0),
+    hl.AdcChannel("battery_voltage", "V", 10.0 / 1023, 0.0),
+    hl.AdcChannel("battery_current", "A", 10.0 / 1023, -5.0),
+    hl.AdcChannel("battery_temperature", "degC", 150.0 / 1023, -50.0),
+    hl.AdcChannel("board_temperature", "degC", 150.0 / 1023, -50.0),
+)
+
+
+@dataclass
+class BoardFaults:
+    byte_loss_rate: float = 0.0
+    corruption_rate: float = 0.0
+    mute: bool = False  # firmware hung: nothing goes out
+
+
+class BoardEmulator:
+    """The board's firmware: handshake, heartbeats, sensor reports, outputs, servo tunnel."""
+
+    def __init__(
+        self,
+        rng: random.Random,
+        start_time: float = 0.0,
+        servo_bus: ServoBusEmulator | None = None,
+        baud: int = LINK_BAUD,
+    ) -> None:
+        self.rng = rng
+        self.servo_bus = servo_bus
+        self.baud = float(baud)
+        self.faults = BoardFaults()
+        self.channels = CHANNELS
+        self.adc_raw = [c.to_raw(v) for c, v in zip(CHANNELS, (6.0, 0.3, 7.6, 0.2, 25.0, 30.0), strict=True)]
+        self.digital_inputs = DI_PAWL_ENGAGED | DI_FOOT_CONTACT | DI_UPRIGHT
+        self.outputs = 0
+        self._boot = start_time
+        self._now = start_time
+        self._parser = hl.FrameParser()
+        self._seq = 0
+        self._link_up = False
+        self._version = 0
+        self._last_host_frame = -1e30
+        self._next_report = start_time
+        self._next_heartbeat = start_time
+        self._tx_free = start_time
+        self._last_cmd_seq: int | None = None
+        self._last_cmd_ack = b""
+        self.host_frames = 0
+        self.commands_executed = 0
+
+    # ----- in-process API -------------------------------------------------------------------
+    def set_sensor(self, name: str, value: float) -> None:
+        """Set a named ADC channel to an SI value (quantised to 10 bits as the ADC would)."""
+        for i, c in enumerate(self.channels):
+            if c.name == name:
+                self.adc_raw[i] = c.to_raw(value)
+                return
+        raise KeyError(f"no ADC channel {name!r}")
+
+    def sensor(self, name: str) -> float:
+        for i, c in enumerate(self.channels):
+            if c.name == name:
+                return c.to_value(self.adc_raw[i])
+        raise KeyError(f"no ADC channel {name!r}")
+
+    @property
+    def link_up(self) -> bool:
+        return self._link_up
+
+    def reset(self, t: float) -> None:
+        """Board reset (watchdog, power): outputs off, handshake needed again."""
+        self._boot = t
+        self.outputs = 0
+        self._link_up = False
+        self._last_cmd_seq = None
+
+    def uptime_ms(self, t: float) -> int:
+        return int((t - self._boot) * 1000) & 0xFFFFFFFF
+
+    # ----- wire face ------------------------------------------------------------------------
+    def receive(self, data: bytes, t: float) -> list[tuple[float, bytes]]:
+        out = self.poll(t)
+        for frame in self._parser.feed(self._damage(data)):
+            out += self._handle(frame, t)
+        return out
+
+    def poll(self, t: float) -> list[tuple[float, bytes]]:
+        self._now = t
+        out: list[tuple[float, bytes]] = []
+        if self._link_up and t - self._last_host_frame > HOST_TIMEOUT:
+            self._link_up = False
+            self.outputs |= DO_LED_FAULT  # safe state: show the fault, keep the rest
+        if self._link_up:
+            while t >= self._next_report:
+                self._next_report += REPORT_PERIOD
+                out += self._send(MsgType.SENSOR_REPORT, hl.sensor_report(self._report(t)), t)
+            while t >= self._next_heartbeat:
+                self._next_heartbeat += HEARTBEAT_PERIOD
+                out += self._send(MsgType.HEARTBEAT, hl.heartbeat(self.uptime_ms(t)), t)
+        if self.servo_bus is not None:
+            self.servo_bus.advance_to(t)
+        return out
+
+    def next_wakeup(self, t: float) -> float:
+        if not self._link_up:
+            return t + 0.1
+        return min(self._next_report, self._next_heartbeat)
+
+    def _report(self, t: float) -> hl.SensorReport:
+        return hl.SensorReport(self.uptime_ms(t), self.digital_inputs, self.outputs, tuple(self.adc_raw))
+
+    def _send(self, t_type: int, payload: bytes, t: float, flags: int = 0) -> list[tuple[float, bytes]]:
+        if self.faults.mute:
+            return []
+        self._seq = (self._seq + 1) & 0xFFFF
+        wire = hl.encode_frame(hl.Frame(t_type, self._seq, payload, flags))
+        start = max(t, self._tx_free)
+        self._tx_free = start + len(wire) * BITS_PER_BYTE / self.baud
+        return [(self._tx_free, self._damage(wire))]
+
+    def _ack(self, seq: int, status: int, payload: bytes, t: float) -> list[tuple[float, bytes]]:
+        return self._send(MsgType.ACK, hl.ack(hl.Ack(seq, status, payload)), t)
+
+    def _handle(self, f: hl.Frame, t: float) -> list[tuple[float, bytes]]:
+        self.host_frames += 1
+        self._last_host_frame = t
+        try:
+            if f.type == MsgType.HELLO:
+                lo, hi = hl.parse_hello(f.payload)
+                if not lo <= hl.PROTOCOL_VERSION <= hi:
+                    return self._ack(f.seq, AckStatus.VERSION, bytes((hl.PROTOCOL_VERSION,)), t)
+                self._version = hl.PROTOCOL_VERSION
+                self._last_cmd_seq = None  # a new session numbers its commands afresh
+                was_up = self._link_up
+                self._link_up = True
+                if not was_up:
+                    self.outputs &= ~DO_LED_FAULT
+                self._next_report = t + REPORT_PERIOD
+                self._next_heartbeat = t + HEARTBEAT_PERIOD
+                reply = hl.HelloReply(self._version, FIRMWARE, self.channels)
+                return self._send(MsgType.HELLO_REPLY, hl.ack(hl.Ack(f.seq, 0, hl.hello_reply(reply))), t)
+            if not self._link_up:
+                if f.ack_requested:
+                    return self._ack(f.seq, AckStatus.NOT_READY, b"", t)
+                return []
+            if f.type == MsgType.HEARTBEAT:
+                hl.parse_heartbeat(f.payload)
+                return self._ack(f.seq, AckStatus.OK, b"", t) if f.ack_requested else []
+            if f.type == MsgType.SET_OUTPUTS:
+                if f.seq == self._last_cmd_seq:
+                    # a retransmission: the ACK was lost, do not execute twice
+                    return self._ack(f.seq, AckStatus.OK, self._last_cmd_ack, t)
+                mask, values = hl.parse_set_outputs(f.payload)
+                if mask & ~DO_MASK:
+                    return self._ack(f.seq, AckStatus.BAD_VALUE, hl.outputs_ack_payload(self.outputs), t)
+                self.outputs = (self.outputs & ~mask) | (values & mask)
+                self.commands_executed += 1
+                self._last_cmd_seq = f.seq
+                self._last_cmd_ack = hl.outputs_ack_payload(self.outputs)
+                return self._ack(f.seq, AckStatus.OK, self._last_cmd_ack, t)
+            if f.type == MsgType.SERVO_TX:
+                return self._tunnel(f.payload, t)
+            return self._ack(f.seq, AckStatus.UNKNOWN_TYPE, b"", t) if f.ack_requested else []
+        except ProtocolError:
+            return self._ack(f.seq, AckStatus.BAD_LENGTH, b"", t) if f.ack_requested else []
+
+    def _tunnel(self, data: bytes, t: float) -> list[tuple[float, bytes]]:
+        if self.servo_bus is None:
+            return []
+        out: list[tuple[float, bytes]] = []
+        for when, chunk in self.servo_bus.receive(data, t):
+            for k in range(0, len(chunk), 200):
+                out += self._send(MsgType.SERVO_RX, chunk[k : k + 200], when)
+        return out
+
+    def _damage(self, data: bytes) -> bytes:
+        f = self.faults
+        if f.byte_loss_rate <= 0.0 and f.corruption_rate <= 0.0:
+            return data
+        out = bytearray()
+        for b in data:
+            if f.byte_loss_rate > 0.0 and self.rng.random() < f.byte_loss_rate:
+                continue
+            if f.corruption_rate > 0.0 and self.rng.random() < f.corruption_rate:
+                b ^= 1 << self.rng.randrange(8)
+            out.append(b)
+        return bytes(out)

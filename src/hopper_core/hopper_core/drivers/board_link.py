@@ -1,0 +1,443 @@
+"""Host side of hopper-link: handshake, heartbeats, acknowledged commands, sensor reports, tunnel.
+
+Pure core like the servo driver: a transport factory, a clock and a sleep are injected; the
+owner calls :meth:`BoardLinkDriver.step` often (every 10 ms) and reads :meth:`reading`.
+
+Link states: DISCONNECTED (port closed; reopened with backoff) -> HANDSHAKE (HELLO every
+``hello_period_s``) -> UP (heartbeats every ``heartbeat_period_s``; down again when nothing
+arrives for ``link_timeout_s``). A TransportError anywhere goes back to DISCONNECTED.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from hopper_core.errors import (
+    CommandError,
+    DeviceError,
+    DeviceTimeoutError,
+    HopperError,
+    ProtocolError,
+    TransportError,
+)
+from hopper_core.protocol import hopperlink as hl
+from hopper_core.protocol.hopperlink import AckStatus, MsgType
+from hopper_core.timebase import Clock
+from hopper_core.transport import Transport, TransportBase
+
+NAN = math.nan
+
+
+class LinkState(enum.Enum):
+    DISCONNECTED = "disconnected"
+    HANDSHAKE = "handshake"
+    UP = "up"
+
+
+@dataclass(frozen=True, slots=True)
+class LinkSettings:
+    port: str = "/dev/ttyACM0"
+    baud: int = 115_200
+    heartbeat_period_s: float = 0.1
+    hello_period_s: float = 0.2
+    link_timeout_s: float = 0.3  # nothing received this long -> link down
+    ack_timeout_s: float = 0.05
+    retries: int = 3
+    reconnect_min_s: float = 0.1
+    reconnect_max_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("heartbeat_period_s", "hello_period_s", "link_timeout_s", "ack_timeout_s",
+                     "reconnect_min_s"):
+            if not getattr(self, name) > 0.0:
+                raise CommandError(f"{name} must be positive")
+        if self.link_timeout_s <= self.heartbeat_period_s:
+            raise CommandError("link_timeout_s must exceed heartbeat_period_s")
+
+
+@dataclass(slots=True)
+class LinkCounters:
+    frames_received: int = 0
+    frames_sent: int = 0
+    crc_errors: int = 0
+    timeouts: int = 0
+    retries: int = 0
+    reconnects: int = 0
+    disconnects: int = 0
+    lost_frames: int = 0  # gaps in the board's sequence numbers
+    nacks: int = 0
+
+
+@dataclass(slots=True)
+class BoardReading:
+    """Mirrors hopper_msgs/BoardState."""
+
+    adc_names: list[str] = field(default_factory=list)
+    adc_raw: list[int] = field(default_factory=list)
+    adc_values: list[float] = field(default_factory=list)
+    adc_units: list[str] = field(default_factory=list)
+    digital_inputs: int = 0
+    digital_outputs: int = 0
+    board_uptime_ms: int = 0
+    link_up: bool = False
+    protocol_version: int = 0
+    firmware_version: str = ""
+    round_trip_time: float = NAN
+    stamp: float = NAN  # host time of the latest sensor report
+
+
+@dataclass(slots=True)
+class _Pending:
+    frame: hl.Frame
+    wire: bytes
+    sent_at: float
+    attempts: int = 1
+    result: hl.Ack | None = None
+    error: str = ""
+    done: bool = False
+
+
+class BoardLinkDriver:
+    """One hopper-link connection to the board."""
+
+    def __init__(
+        self,
+        transport_factory: Callable[[], Transport],
+        clock: Clock,
+        sleep: Callable[[float], None],
+        settings: LinkSettings,
+        log: Callable[[str], None] | None = None,
+    ) -> None:
+        self._factory = transport_factory
+        self._clock = clock
+        self._sleep = sleep
+        self.settings = settings
+        self._log = log or (lambda _m: None)
+        self._transport: Transport | None = None
+        self._parser = hl.FrameParser()
+        self.state = LinkState.DISCONNECTED
+        self.counters = LinkCounters()
+        self._reading = BoardReading()
+        self._channels: tuple[hl.AdcChannel, ...] = ()
+        self._seq = 0
+        self._wanted_open = False
+        self._backoff = settings.reconnect_min_s
+        self._next_connect = 0.0
+        self._next_hello = 0.0
+        self._next_heartbeat = 0.0
+        self._last_rx = -math.inf
+        self._hello_seq = -1
+        self._heartbeats: dict[int, float] = {}
+        self._pending: dict[int, _Pending] = {}
+        self._board_seq: int | None = None
+        self._was_up = False
+        self.last_error = ""
+        self.servo_rx = bytearray()  # bytes from the tunnelled servo bus
+        self._submitted: dict[int, _Pending] = {}
+
+    # ----- lifecycle ------------------------------------------------------------------------
+    def open(self) -> None:
+        self._wanted_open = True
+        self._next_connect = self._clock.monotonic()
+        self.step()
+
+    def close(self) -> None:
+        self._wanted_open = False
+        if self._transport is not None:
+            try:
+                self._transport.close()
+            except HopperError:
+                pass
+        self._transport = None
+        self._set_down(LinkState.DISCONNECTED)
+
+    def _set_down(self, state: LinkState) -> None:
+        self.state = state
+        self._reading.link_up = False
+        for pend in self._pending.values():
+            if not pend.done:
+                pend.done, pend.error = True, f"link {state.value}"
+        self._pending.clear()
+
+    def _lost(self, now: float, err: Exception) -> None:
+        if self.state is not LinkState.DISCONNECTED:
+            self.counters.disconnects += 1
+            self._log(f"board link lost: {err}")
+        self.last_error = str(err)
+        if self._transport is not None:
+            try:
+                self._transport.close()
+            except HopperError:
+                pass
+        self._transport = None
+        self._set_down(LinkState.DISCONNECTED)
+        self._next_connect = now + self._backoff
+        self._backoff = min(self._backoff * 2.0, self.settings.reconnect_max_s)
+
+    # ----- frames out -----------------------------------------------------------------------
+    def _next_seq(self) -> int:
+        self._seq = (self._seq + 1) & 0xFFFF
+        return self._seq
+
+    def _send(self, t: int, payload: bytes, flags: int = 0) -> hl.Frame:
+        if self._transport is None:
+            raise TransportError("board link not open")
+        frame = hl.Frame(t, self._next_seq(), payload, flags)
+        self._transport.write(hl.encode_frame(frame))
+        self.counters.frames_sent += 1
+        return frame
+
+    # ----- the periodic step --------------------------------------------------------------
+    def step(self) -> None:
+        now = self._clock.monotonic()
+        if self.state is LinkState.DISCONNECTED:
+            if not self._wanted_open or now < self._next_connect:
+                return
+            try:
+                t = self._factory()
+                t.open()
+            except (HopperError, OSError) as e:
+                self.last_error = f"cannot open {self.settings.port}: {e}"
+                self._next_connect = now + self._backoff
+                self._backoff = min(self._backoff * 2.0, self.settings.reconnect_max_s)
+                return
+            self._transport = t
+            self.state = LinkState.HANDSHAKE
+            self._next_hello = now
+            self._backoff = self.settings.reconnect_min_s
+        try:
+            self._receive(now)
+            self._timers(self._clock.monotonic())
+        except TransportError as e:
+            self._lost(self._clock.monotonic(), e)
+
+    def _receive(self, now: float) -> None:
+        assert self._transport is not None
+        while True:
+            data = self._transport.read(4096, 0.0)
+            if not data:
+                break
+            crc_before = self._parser.crc_errors + self._parser.malformed
+            frames = self._parser.feed(data)
+            self.counters.crc_errors += self._parser.crc_errors + self._parser.malformed - crc_before
+            for f in frames:
+                self.counters.frames_received += 1
+                self._last_rx = now
+                self._handle(f, now)
+
+    def _timers(self, now: float) -> None:
+        if self.state is LinkState.HANDSHAKE and now >= self._next_hello:
+            self._hello_seq = self._send(MsgType.HELLO, hl.hello()).seq
+            self._next_hello = now + self.settings.hello_period_s
+        if self.state is LinkState.UP:
+            if now - self._last_rx > self.settings.link_timeout_s:
+                self.counters.timeouts += 1
+                self._log(f"board link silent for {now - self._last_rx:.2f} s, handshaking again")
+                self._set_down(LinkState.HANDSHAKE)
+                self._next_hello = now
+                return
+            if now >= self._next_heartbeat:
+                f = self._send(MsgType.HEARTBEAT, hl.heartbeat(int(now * 1000)), hl.FLAG_ACK_REQUEST)
+                self._heartbeats[f.seq] = now
+                if len(self._heartbeats) > 16:
+                    self._heartbeats.pop(next(iter(self._heartbeats)))
+                self._next_heartbeat = now + self.settings.heartbeat_period_s
+            for seq, pend in list(self._pending.items()):
+                if now - pend.sent_at < self.settings.ack_timeout_s:
+                    continue
+                if pend.attempts > self.settings.retries:
+                    pend.done, pend.error = True, (
+                        f"no ACK for command {seq} after {pend.attempts} tries"
+                    )
+                    self.counters.timeouts += 1
+                    del self._pending[seq]
+                    continue
+                assert self._transport is not None
+                self._transport.write(pend.wire)  # same seq: the board deduplicates
+                self.counters.frames_sent += 1
+                self.counters.retries += 1
+                pend.attempts += 1
+                pend.sent_at = now
+
+    # ----- frames in --------------------------------------------------------------------------
+    def _handle(self, f: hl.Frame, now: float) -> None:
+        if self._board_seq is not None and self.state is LinkState.UP:
+            gap = (f.seq - self._board_seq - 1) & 0xFFFF
+            if 0 < gap < 1000:
+                self.counters.lost_frames += gap
+        self._board_seq = f.seq
+        try:
+            if f.type == MsgType.HELLO_REPLY:
+                a = hl.parse_ack(f.payload)
+                if a.acked_seq != self._hello_seq or self.state is not LinkState.HANDSHAKE:
+                    return
+                rep = hl.parse_hello_reply(a.payload)
+                self._channels = rep.channels
+                r = self._reading
+                r.protocol_version, r.firmware_version = rep.version, rep.firmware
+                r.adc_names = [c.name for c in rep.channels]
+                r.adc_units = [c.unit for c in rep.channels]
+                r.adc_raw = [0] * len(rep.channels)
+                r.adc_values = [NAN] * len(rep.channels)
+                r.link_up = True
+                self.state = LinkState.UP
+                self._next_heartbeat = now
+                if self._was_up:
+                    self.counters.reconnects += 1
+                self._was_up = True
+                self._log(f"board link up: {rep.firmware}, hopper-link v{rep.version}")
+            elif f.type == MsgType.ACK:
+                a = hl.parse_ack(f.payload)
+                sent = self._heartbeats.pop(a.acked_seq, None)
+                if sent is not None:
+                    self._reading.round_trip_time = now - sent
+                pend = self._pending.pop(a.acked_seq, None)
+                if pend is not None:
+                    pend.done, pend.result = True, a
+                    if a.status != AckStatus.OK:
+                        self.counters.nacks += 1
+                        pend.error = f"board refused: {AckStatus(a.status).name}"
+                    elif pend.frame.type == MsgType.SET_OUTPUTS:
+                        self._reading.digital_outputs = hl.parse_outputs_ack_payload(a.payload)
+                if a.status == AckStatus.NOT_READY and self.state is LinkState.UP:
+                    self._set_down(LinkState.HANDSHAKE)  # the board reset under us
+                    self._next_hello = now
+            elif f.type == MsgType.SENSOR_REPORT and self.state is LinkState.UP:
+                sr = hl.parse_sensor_report(f.payload)
+                r = self._reading
+                if len(sr.adc_raw) != len(self._channels):
+                    raise ProtocolError("sensor report channel count differs from the handshake")
+                r.adc_raw = list(sr.adc_raw)
+                r.adc_values = [c.to_value(x) for c, x in zip(self._channels, sr.adc_raw, strict=True)]
+                r.digital_inputs = sr.digital_inputs
+                r.digital_outputs = sr.digital_outputs
+                r.board_uptime_ms = sr.uptime_ms
+                r.stamp = now
+            elif f.type == MsgType.HEARTBEAT:
+                self._reading.board_uptime_ms = hl.parse_heartbeat(f.payload)
+            elif f.type == MsgType.SERVO_RX:
+                self.servo_rx += f.payload
+        except (ProtocolError, ValueError) as e:
+            self.counters.crc_errors += 1
+            self._log(f"bad {f.type:#x} frame from the board: {e}")
+
+    # ----- public API -------------------------------------------------------------------------
+    def reading(self) -> BoardReading:
+        r = self._reading
+        return BoardReading(
+            list(r.adc_names), list(r.adc_raw), list(r.adc_values), list(r.adc_units),
+            r.digital_inputs, r.digital_outputs, r.board_uptime_ms, self.state is LinkState.UP,
+            r.protocol_version, r.firmware_version, r.round_trip_time, r.stamp,
+        )
+
+    def result(self, seq: int) -> tuple[bool, int | None, str]:
+        """(done, acknowledged outputs or None, error) of a command from :meth:`submit_outputs`."""
+        pend = self._submitted.get(seq)
+        if pend is None:
+            return True, None, f"unknown command {seq}"
+        if not pend.done:
+            return False, None, ""
+        del self._submitted[seq]
+        if pend.error or pend.result is None:
+            return True, None, pend.error or "no result"
+        return True, hl.parse_outputs_ack_payload(pend.result.payload), ""
+
+    def submit_outputs(self, mask: int, values: int) -> int:
+        """Send SET_OUTPUTS (acknowledged, retried); returns the seq to pass to :meth:`result`."""
+        if not 0 <= mask <= 0xFFFFFFFF or not 0 <= values <= 0xFFFFFFFF:
+            raise CommandError("mask and values are 32-bit unsigned")
+        if self.state is not LinkState.UP:
+            raise DeviceError(f"board link is {self.state.value}; outputs not sent")
+        payload = hl.set_outputs(mask, values)
+        frame = hl.Frame(MsgType.SET_OUTPUTS, self._next_seq(), payload, hl.FLAG_ACK_REQUEST)
+        wire = hl.encode_frame(frame)
+        assert self._transport is not None
+        try:
+            self._transport.write(wire)
+        except TransportError as e:
+            self._lost(self._clock.monotonic(), e)
+            raise DeviceError(f"board link lost: {e}") from e
+        self.counters.frames_sent += 1
+        self._pending[frame.seq] = _Pending(frame, wire, self._clock.monotonic())
+        self._submitted[frame.seq] = self._pending[frame.seq]
+        return frame.seq
+
+    def set_outputs(self, mask: int, values: int, timeout_s: float | None = None) -> int:
+        """Set outputs and wait (bounded) for the board's ACK; returns the acknowledged outputs.
+
+        The wait is at most (retries + 1) x ack_timeout_s; raises DeviceTimeoutError without an
+        ACK and DeviceError on a refusal or a lost link.
+        """
+        pend = self._submitted.pop(self.submit_outputs(mask, values))
+        limit = timeout_s or (self.settings.retries + 1.5) * self.settings.ack_timeout_s
+        deadline = self._clock.monotonic() + limit
+        while not pend.done and self._clock.monotonic() < deadline:
+            self._sleep(0.001)
+            self.step()
+        if not pend.done:
+            raise DeviceTimeoutError(f"board did not acknowledge outputs within {limit:.2f} s")
+        if pend.error:
+            raise DeviceError(pend.error)
+        assert pend.result is not None
+        return hl.parse_outputs_ack_payload(pend.result.payload)
+
+    def send_servo_bytes(self, data: bytes) -> None:
+        """Forward raw bytes to the servo bus behind the board."""
+        if self.state is not LinkState.UP:
+            raise TransportError(f"board link is {self.state.value}; servo tunnel closed")
+        for k in range(0, len(data), 200):
+            self._send(MsgType.SERVO_TX, data[k : k + 200])
+
+
+class TunnelTransport(TransportBase):
+    """The servo bus through the board (a :class:`Transport` for the servo driver)."""
+
+    def __init__(self, link: BoardLinkDriver, clock: Clock, sleep: Callable[[float], None],
+                 baudrate: int = 1_000_000) -> None:
+        self.link = link
+        self.clock = clock
+        self.sleep = sleep
+        self._baudrate = baudrate
+        self._open = False
+
+    @property
+    def is_open(self) -> bool:
+        return self._open and self.link.state is LinkState.UP
+
+    @property
+    def baudrate(self) -> int:
+        return self._baudrate
+
+    def open(self) -> None:
+        if self.link.state is not LinkState.UP:
+            raise TransportError("board link not up; servo tunnel unavailable")
+        self._open = True
+        self.link.servo_rx.clear()
+
+    def close(self) -> None:
+        self._open = False
+
+    def write(self, data: bytes) -> None:
+        if not self.is_open:
+            raise TransportError("servo tunnel closed")
+        self.link.send_servo_bytes(data)
+
+    def read(self, max_bytes: int, timeout_s: float) -> bytes:
+        deadline = self.clock.monotonic() + timeout_s
+        while True:
+            if not self.is_open:
+                raise TransportError("servo tunnel closed")
+            self.link.step()
+            if self.link.servo_rx:
+                out = bytes(self.link.servo_rx[:max_bytes])
+                del self.link.servo_rx[:max_bytes]
+                return out
+            if self.clock.monotonic() >= deadline:
+                return b""
+            self.sleep(min(0.0005, max(0.0, deadline - self.clock.monotonic())))
+
+    def discard_input(self) -> None:
+        self.link.servo_rx.clear()
