@@ -25,6 +25,7 @@ setup(
     entry_points={
         "console_scripts": [
             "monitor = hopper_control.monitor:main",
+            "power_monitor = hopper_control.power_monitor:main",
             "servo_driver = hopper_control.servo_driver:main",
             "board_link = hopper_control.board_link:main",
         ],

@@ -12,6 +12,7 @@ from typing import Any
 NODE_CLASSES: dict[str, str] = {
     "sim_node": "hopper_sim.sim_node:SimNode",
     "monitor": "hopper_control.monitor:MonitorNode",
+    "power_monitor": "hopper_control.power_monitor:PowerMonitorNode",
     "topic_tool": "hopper_bringup.topic_tool:TopicToolNode",
 }
 

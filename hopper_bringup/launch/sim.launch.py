@@ -36,6 +36,14 @@ def generate_launch_description() -> LaunchDescription:
         parameters=[params, {"use_sim_time": True}],
         output="screen",
     )
+    power_monitor = Node(
+        package="hopper_control",
+        executable="power_monitor",
+        name="power_monitor",
+        namespace=namespace,
+        parameters=[params, {"use_sim_time": True}],
+        output="screen",
+    )
     return LaunchDescription(
         [
             DeclareLaunchArgument("namespace", default_value="", description="robot namespace"),
@@ -44,6 +52,7 @@ def generate_launch_description() -> LaunchDescription:
             ),
             sim,
             monitor,
+            power_monitor,
             # The simulator is required: when it stops, the whole launch stops (as the launcher does).
             RegisterEventHandler(
                 OnProcessExit(target_action=sim, on_exit=[EmitEvent(event=Shutdown())])

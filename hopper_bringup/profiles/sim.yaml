@@ -14,3 +14,7 @@ nodes:
     package: hopper_control
     executable: monitor
     class: hopper_control.monitor:MonitorNode
+  - name: power_monitor
+    package: hopper_control
+    executable: power_monitor
+    class: hopper_control.power_monitor:PowerMonitorNode

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
@@ -42,10 +43,8 @@ _T = ParameterType
 
 def _default_calibration() -> str:
     try:
-        from ament_index_python.packages import get_package_share_directory
-
         return str(Path(get_package_share_directory("hopper_bringup")) / "config" / "servos.yaml")
-    except Exception:  # noqa: BLE001 - no index: the user must set the parameter
+    except Exception:
         return ""
 
 
@@ -53,28 +52,67 @@ def _default_calibration() -> str:
 PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
     "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
     "port": ("/dev/ttyUSB0", _T.PARAMETER_STRING, "serial device, pty or pyserial URL", None),
-    "baud": (1_000_000, _T.PARAMETER_INTEGER, "bus baud rate, bps (UP-Tech list)", (9600, 1_000_000)),
+    "baud": (
+        1_000_000,
+        _T.PARAMETER_INTEGER,
+        "bus baud rate, bps (UP-Tech list)",
+        (9600, 1_000_000),
+    ),
     "echo": (False, _T.PARAMETER_BOOL, "adapter echoes TX on RX (discard the echo)", None),
     "rts_direction": (False, _T.PARAMETER_BOOL, "drive the half-duplex direction with RTS", None),
-    "calibration_file": ("", _T.PARAMETER_STRING, "servo calibration YAML (servos.yaml); '' = hopper_bringup's", None),
-    "poll_rate_hz": (50.0, _T.PARAMETER_DOUBLE, "fast poll (position, speed, load) and publish rate, Hz", (1.0, 500.0)),
-    "slow_period_s": (1.0, _T.PARAMETER_DOUBLE, "slow poll (voltage, temperature, RAM check) of every servo, s", (0.05, 60.0)),
+    "calibration_file": (
+        "",
+        _T.PARAMETER_STRING,
+        "servo calibration YAML (servos.yaml); '' = hopper_bringup's",
+        None,
+    ),
+    "poll_rate_hz": (
+        50.0,
+        _T.PARAMETER_DOUBLE,
+        "fast poll (position, speed, load) and publish rate, Hz",
+        (1.0, 500.0),
+    ),
+    "slow_period_s": (
+        1.0,
+        _T.PARAMETER_DOUBLE,
+        "slow poll (voltage, temperature, RAM check) of every servo, s",
+        (0.05, 60.0),
+    ),
     "retries": (2, _T.PARAMETER_INTEGER, "extra attempts per transaction", (0, 10)),
-    "latency_margin_s": (0.005, _T.PARAMETER_DOUBLE, "adapter/OS latency added to each wire-time deadline, s", (0.0001, 0.1)),
-    "offline_probe_s": (0.5, _T.PARAMETER_DOUBLE, "PING period of a servo that stopped answering, s", (0.01, 60.0)),
+    "latency_margin_s": (
+        0.005,
+        _T.PARAMETER_DOUBLE,
+        "adapter/OS latency added to each wire-time deadline, s",
+        (0.0001, 0.1),
+    ),
+    "offline_probe_s": (
+        0.5,
+        _T.PARAMETER_DOUBLE,
+        "PING period of a servo that stopped answering, s",
+        (0.01, 60.0),
+    ),
     "reconnect_min_s": (0.1, _T.PARAMETER_DOUBLE, "first reconnect backoff, s", (0.01, 10.0)),
     "reconnect_max_s": (0.5, _T.PARAMETER_DOUBLE, "largest reconnect backoff, s", (0.01, 60.0)),
-    "diagnostics_period_s": (1.0, _T.PARAMETER_DOUBLE, "diagnostics publication period, s", (0.1, 60.0)),
+    "diagnostics_period_s": (
+        1.0,
+        _T.PARAMETER_DOUBLE,
+        "diagnostics publication period, s",
+        (0.1, 60.0),
+    ),
     "frame_id": ("servo_bus", _T.PARAMETER_STRING, "header.frame_id of servo/states", None),
 }
 
 
-def _descriptor(name: str, ptype: int, text: str, bounds: tuple[float, float] | None) -> ParameterDescriptor:
+def _descriptor(
+    name: str, ptype: int, text: str, bounds: tuple[float, float] | None
+) -> ParameterDescriptor:
     d = ParameterDescriptor(name=name, type=ptype, description=text)
     if bounds is not None and ptype == _T.PARAMETER_INTEGER:
         d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=0)]
     elif bounds is not None and ptype == _T.PARAMETER_DOUBLE:
-        d.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)]
+        d.floating_point_range = [
+            FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)
+        ]
     return d
 
 
@@ -86,7 +124,7 @@ class ServoDriverNode(Node):
         for name, (default, ptype, text, bounds) in PARAMETERS.items():
             self.declare_parameter(name, default, _descriptor(name, ptype, text, bounds))
         self._group = MutuallyExclusiveCallbackGroup()
-        self._clock = SystemClock()
+        self._wall = SystemClock()
         self._driver: ServoBusDriver | None = None
         self._active = False
         self._timers: list[Any] = []
@@ -113,20 +151,30 @@ class ServoDriverNode(Node):
             cal_file = self._p("calibration_file") or _default_calibration()
             calibrations = load_calibration(cal_file)
             settings = BusSettings(
-                port=self._p("port"), baud=self._p("baud"), echo=self._p("echo"),
-                rts_direction=self._p("rts_direction"), retries=self._p("retries"),
-                latency_margin_s=self._p("latency_margin_s"), slow_period_s=self._p("slow_period_s"),
-                offline_probe_s=self._p("offline_probe_s"), reconnect_min_s=self._p("reconnect_min_s"),
+                port=self._p("port"),
+                baud=self._p("baud"),
+                echo=self._p("echo"),
+                rts_direction=self._p("rts_direction"),
+                retries=self._p("retries"),
+                latency_margin_s=self._p("latency_margin_s"),
+                slow_period_s=self._p("slow_period_s"),
+                offline_probe_s=self._p("offline_probe_s"),
+                reconnect_min_s=self._p("reconnect_min_s"),
                 reconnect_max_s=self._p("reconnect_max_s"),
             )
         except HopperError as e:
             self.get_logger().error(f"configuration refused: {e}")
             return TransitionCallbackReturn.FAILURE
-        clock = self._clock
+        clock = self._wall
 
         def factory() -> SerialTransport:
-            return SerialTransport(settings.port, settings.baud, clock, echo=settings.echo,
-                                   rts_direction=settings.rts_direction)
+            return SerialTransport(
+                settings.port,
+                settings.baud,
+                clock,
+                echo=settings.echo,
+                rts_direction=settings.rts_direction,
+            )
 
         self._driver = ServoBusDriver(
             factory, clock, clock.sleep, settings, calibrations, log=self.get_logger().info
@@ -134,12 +182,18 @@ class ServoDriverNode(Node):
         self._states_pub = self.create_lifecycle_publisher(ServoStates, "servo/states", 10)
         self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "diagnostics", 10)
         self._entities = [
-            self.create_subscription(ServoCommands, "servo/commands", self._on_commands, 10,
-                                     callback_group=self._group),
-            self.create_service(SetServoTorque, "servo/set_torque", self._on_set_torque,
-                                callback_group=self._group),
-            self.create_service(ClearServoErrors, "servo/clear_errors", self._on_clear_errors,
-                                callback_group=self._group),
+            self.create_subscription(
+                ServoCommands, "servo/commands", self._on_commands, 10, callback_group=self._group
+            ),
+            self.create_service(
+                SetServoTorque, "servo/set_torque", self._on_set_torque, callback_group=self._group
+            ),
+            self.create_service(
+                ClearServoErrors,
+                "servo/clear_errors",
+                self._on_clear_errors,
+                callback_group=self._group,
+            ),
         ]
         self._driver.open()  # a missing port is not a failure: the driver keeps retrying
         if not self._driver.connected:
@@ -151,8 +205,11 @@ class ServoDriverNode(Node):
         period = 1.0 / float(self._p("poll_rate_hz"))
         self._timers = [
             self.create_timer(period, self._on_poll, callback_group=self._group),
-            self.create_timer(float(self._p("diagnostics_period_s")), self._publish_diagnostics,
-                              callback_group=self._group),
+            self.create_timer(
+                float(self._p("diagnostics_period_s")),
+                self._publish_diagnostics,
+                callback_group=self._group,
+            ),
         ]
         return super().on_activate(state)
 
@@ -219,7 +276,7 @@ class ServoDriverNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         if not math.isfinite(t_mono):
             return Time()
-        ns = now_ns - int((self._clock.monotonic() - t_mono) * 1e9)
+        ns = now_ns - int((self._wall.monotonic() - t_mono) * 1e9)
         return Time(sec=max(ns, 0) // 1_000_000_000, nanosec=max(ns, 0) % 1_000_000_000)
 
     def _publish_states(self) -> None:
@@ -268,7 +325,9 @@ class ServoDriverNode(Node):
         )
         return res
 
-    def _on_clear_errors(self, req: ClearServoErrors.Request, res: ClearServoErrors.Response) -> Any:
+    def _on_clear_errors(
+        self, req: ClearServoErrors.Request, res: ClearServoErrors.Response
+    ) -> Any:
         res.error_code, res.error_msg = self._service(lambda d: d.clear_errors(list(req.ids)))
         return res
 
@@ -299,10 +358,16 @@ class ServoDriverNode(Node):
         bus.message = message
         values = {
             "connected": str(d.connected),
-            "transactions": c.transactions, "timeouts": c.timeouts,
-            "checksum_errors": c.checksum_errors, "retries": c.retries, "failures": c.failures,
-            "refused": c.refused, "brownouts": c.brownouts, "reconnects": c.reconnects,
-            "disconnects": c.disconnects, "commands_sent": c.commands_sent,
+            "transactions": c.transactions,
+            "timeouts": c.timeouts,
+            "checksum_errors": c.checksum_errors,
+            "retries": c.retries,
+            "failures": c.failures,
+            "refused": c.refused,
+            "brownouts": c.brownouts,
+            "reconnects": c.reconnects,
+            "disconnects": c.disconnects,
+            "commands_sent": c.commands_sent,
             "commands_refused": c.commands_refused,
             "latency_mean_ms": f"{c.latency_mean_s * 1e3:.3f}",
             "latency_max_ms": f"{c.latency_max_s * 1e3:.3f}",
@@ -315,16 +380,24 @@ class ServoDriverNode(Node):
         for r in d.states:
             s = DiagnosticStatus()
             ok = r.online and not r.error
-            s.level = bytes([int(Health.OK if ok else Health.WARN if d.connected else Health.ERROR)])
+            s.level = bytes(
+                [int(Health.OK if ok else Health.WARN if d.connected else Health.ERROR)]
+            )
             s.name = f"{self.get_name()}: servo {r.name}"
             s.hardware_id = f"cds5500 id {r.id}"
             s.message = "ok" if ok else ("offline" if not r.online else f"alarm 0x{r.error:02X}")
             sc = d.servo_counters(r.id)
-            s.values = [KeyValue(key=k, value=str(v)) for k, v in {
-                "timeouts": sc.timeouts, "checksum_errors": sc.checksum_errors,
-                "retries": sc.retries, "brownouts": sc.brownouts,
-                "voltage_V": r.voltage, "temperature_degC": r.temperature,
-            }.items()]
+            s.values = [
+                KeyValue(key=k, value=str(v))
+                for k, v in {
+                    "timeouts": sc.timeouts,
+                    "checksum_errors": sc.checksum_errors,
+                    "retries": sc.retries,
+                    "brownouts": sc.brownouts,
+                    "voltage_V": r.voltage,
+                    "temperature_degC": r.temperature,
+                }.items()
+            ]
             array.status.append(s)
         self._diag_pub.publish(array)
 

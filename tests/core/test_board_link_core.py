@@ -26,7 +26,10 @@ class Rig:
         self.transport = EmulatorTransport(self.board, self.clock)
         self.log: list[str] = []
         self.link = BoardLinkDriver(
-            lambda: self.transport, self.clock, self.clock.advance, LinkSettings(port="emu"),
+            lambda: self.transport,
+            self.clock,
+            self.clock.advance,
+            LinkSettings(port="emu"),
             log=self.log.append,
         )
 
@@ -145,7 +148,10 @@ def test_servo_bus_through_the_tunnel() -> None:
     r.run(0.2)
     tunnel = TunnelTransport(r.link, r.clock, r.clock.advance)
     drv = ServoBusDriver(
-        lambda: tunnel, r.clock, r.clock.advance, BusSettings(port="tunnel", latency_margin_s=0.01),
+        lambda: tunnel,
+        r.clock,
+        r.clock.advance,
+        BusSettings(port="tunnel", latency_margin_s=0.01),
         [ServoCalibration(2, "pawl")],
     )
     drv.open()

@@ -70,8 +70,11 @@ def test_random_streams_never_raise(data: bytes, step: int) -> None:
 
 
 @FUZZ
-@given(st.lists(st.tuples(st.binary(max_size=60), frames), min_size=1, max_size=8),
-       st.binary(max_size=60), st.integers(1, 40))
+@given(
+    st.lists(st.tuples(st.binary(max_size=60), frames), min_size=1, max_size=8),
+    st.binary(max_size=60),
+    st.integers(1, 40),
+)
 def test_every_frame_buried_in_garbage_is_recovered(
     chunks: list[tuple[bytes, hl.Frame]], tail: bytes, step: int
 ) -> None:

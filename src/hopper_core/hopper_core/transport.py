@@ -15,8 +15,11 @@ Two adapter quirks are options rather than code forks:
 
 from __future__ import annotations
 
+import contextlib
 from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
+
+import serial
 
 from hopper_core.errors import DeviceTimeoutError, TransportError
 from hopper_core.timebase import Clock
@@ -132,8 +135,6 @@ class SerialTransport(TransportBase):
     def open(self) -> None:
         if self.is_open:
             return
-        import serial  # pyserial; imported here so the module loads without it
-
         try:
             port = serial.serial_for_url(
                 self.url,
@@ -153,10 +154,8 @@ class SerialTransport(TransportBase):
     def close(self) -> None:
         port, self._port = self._port, None
         if port is not None:
-            try:
+            with contextlib.suppress(Exception):
                 port.close()
-            except Exception:  # noqa: BLE001 - a vanished device may fail to close; it is gone anyway
-                pass
 
     def _require(self) -> Any:
         if not self.is_open:
@@ -164,8 +163,6 @@ class SerialTransport(TransportBase):
         return self._port
 
     def write(self, data: bytes) -> None:
-        import serial
-
         port = self._require()
         try:
             if self.rts_direction:
@@ -187,8 +184,6 @@ class SerialTransport(TransportBase):
                 raise TransportError(f"adapter echo differs (bus collision?) on {self.url!r}")
 
     def read(self, max_bytes: int, timeout_s: float) -> bytes:
-        import serial
-
         port = self._require()
         deadline = self._clock.monotonic() + max(0.0, timeout_s)
         try:
@@ -222,8 +217,6 @@ class SerialTransport(TransportBase):
             raise TransportError(f"read from {self.url!r} failed: {e}") from e
 
     def discard_input(self) -> None:
-        import serial
-
         port = self._require()
         try:
             port.reset_input_buffer()

@@ -16,6 +16,7 @@ import sys
 from types import FrameType
 
 from hopper_core.cli.realtime import SystemClock
+from hopper_core.devices.board import BoardEmulator
 from hopper_core.devices.pty_server import PtyServer, WireDevice
 from hopper_core.devices.servo_bus import BusFaults, ServoBusEmulator
 
@@ -72,8 +73,6 @@ def build_device(args: argparse.Namespace, t0: float) -> WireDevice:
             for s in bus.servos.values():
                 s.table[5] = max(0, min(254, args.return_delay))
         return bus
-    from hopper_core.devices.board import BoardEmulator
-
     servo_bus = ServoBusEmulator(args.servo_ids, rng, start_time=t0) if args.servo_ids else None
     board = BoardEmulator(rng, start_time=t0, servo_bus=servo_bus)
     board.faults.corruption_rate = args.corruption

@@ -66,7 +66,9 @@ class BoardEmulator:
         self.baud = float(baud)
         self.faults = BoardFaults()
         self.channels = CHANNELS
-        self.adc_raw = [c.to_raw(v) for c, v in zip(CHANNELS, (6.0, 0.3, 7.6, 0.2, 25.0, 30.0), strict=True)]
+        self.adc_raw = [
+            c.to_raw(v) for c, v in zip(CHANNELS, (6.0, 0.3, 7.6, 0.2, 25.0, 30.0), strict=True)
+        ]
         self.digital_inputs = DI_PAWL_ENGAGED | DI_FOOT_CONTACT | DI_UPRIGHT
         self.outputs = 0
         self._boot = start_time
@@ -143,9 +145,13 @@ class BoardEmulator:
         return min(self._next_report, self._next_heartbeat)
 
     def _report(self, t: float) -> hl.SensorReport:
-        return hl.SensorReport(self.uptime_ms(t), self.digital_inputs, self.outputs, tuple(self.adc_raw))
+        return hl.SensorReport(
+            self.uptime_ms(t), self.digital_inputs, self.outputs, tuple(self.adc_raw)
+        )
 
-    def _send(self, t_type: int, payload: bytes, t: float, flags: int = 0) -> list[tuple[float, bytes]]:
+    def _send(
+        self, t_type: int, payload: bytes, t: float, flags: int = 0
+    ) -> list[tuple[float, bytes]]:
         if self.faults.mute:
             return []
         self._seq = (self._seq + 1) & 0xFFFF
@@ -174,7 +180,9 @@ class BoardEmulator:
                 self._next_report = t + REPORT_PERIOD
                 self._next_heartbeat = t + HEARTBEAT_PERIOD
                 reply = hl.HelloReply(self._version, FIRMWARE, self.channels)
-                return self._send(MsgType.HELLO_REPLY, hl.ack(hl.Ack(f.seq, 0, hl.hello_reply(reply))), t)
+                return self._send(
+                    MsgType.HELLO_REPLY, hl.ack(hl.Ack(f.seq, 0, hl.hello_reply(reply))), t
+                )
             if not self._link_up:
                 if f.ack_requested:
                     return self._ack(f.seq, AckStatus.NOT_READY, b"", t)
@@ -188,7 +196,9 @@ class BoardEmulator:
                     return self._ack(f.seq, AckStatus.OK, self._last_cmd_ack, t)
                 mask, values = hl.parse_set_outputs(f.payload)
                 if mask & ~DO_MASK:
-                    return self._ack(f.seq, AckStatus.BAD_VALUE, hl.outputs_ack_payload(self.outputs), t)
+                    return self._ack(
+                        f.seq, AckStatus.BAD_VALUE, hl.outputs_ack_payload(self.outputs), t
+                    )
                 self.outputs = (self.outputs & ~mask) | (values & mask)
                 self.commands_executed += 1
                 self._last_cmd_seq = f.seq
@@ -218,6 +228,7 @@ class BoardEmulator:
             if f.byte_loss_rate > 0.0 and self.rng.random() < f.byte_loss_rate:
                 continue
             if f.corruption_rate > 0.0 and self.rng.random() < f.corruption_rate:
-                b ^= 1 << self.rng.randrange(8)
+                out.append(b ^ (1 << self.rng.randrange(8)))
+                continue
             out.append(b)
         return bytes(out)

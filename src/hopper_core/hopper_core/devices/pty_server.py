@@ -180,10 +180,7 @@ class PtyServer:
             except OSError:
                 data = b""  # no slave open right now (EIO): nothing to read
             now = self.clock.monotonic()
-            if data:
-                answers = self.device.receive(data, now)
-            else:
-                answers = []
+            answers = self.device.receive(data, now) if data else []
             answers += self.device.poll(now)
             for t, chunk in answers:
                 self._seq += 1

@@ -11,6 +11,7 @@ simulator drives it in-process through :class:`EmulatedServo`'s physical inputs
 
 from __future__ import annotations
 
+import contextlib
 import math
 import random
 from collections.abc import Iterable
@@ -135,7 +136,9 @@ class EmulatedServo:
         """
         inst, params = packet.code, packet.params
         level = self.table[16]
-        replies = inst == Instruction.PING or level == 2 or (level == 1 and inst == Instruction.READ)
+        replies = (
+            inst == Instruction.PING or level == 2 or (level == 1 and inst == Instruction.READ)
+        )
         try:
             error, data = self._dispatch(inst, params, now)
         except _Refused as r:
@@ -325,8 +328,9 @@ class ServoBusEmulator:
         faults: BusFaults | None = None,
         start_time: float = 0.0,
     ) -> None:
-        self.baud = float(baud)
         reg = min(range(255), key=lambda v: abs(ct.baud_from_register(v) - baud))
+        # the wire runs at what the baud register really gives (115200 -> 117647 bps)
+        self.baud = ct.baud_from_register(reg)
         self.servos: dict[int, EmulatedServo] = {}
         for i in ids:
             if not 0 <= i <= p.MAX_ID:
@@ -404,7 +408,8 @@ class ServoBusEmulator:
 
     def _listening(self, now: float) -> list[EmulatedServo]:
         return [
-            s for s in self.servos.values()
+            s
+            for s in self.servos.values()
             if s.deaf_until <= now and s.table[4] == self.wire_baud_register
         ]
 
@@ -438,10 +443,9 @@ class ServoBusEmulator:
             s = by_id.get(body[k])
             if s is None:
                 continue
-            try:
+            # no status for a broadcast: a refused item is simply not applied
+            with contextlib.suppress(_Refused):
                 s.write(addr, bytes(body[k + 1 : k + 1 + n]), now)
-            except _Refused:
-                pass  # no status for a broadcast; the error shows in the next status
 
     def _send(self, s: EmulatedServo, now: float, frame: bytes) -> list[tuple[float, bytes]]:
         if s.id in self.faults.silent_ids:
@@ -461,7 +465,7 @@ class ServoBusEmulator:
             if f.byte_loss_rate > 0.0 and self.rng.random() < f.byte_loss_rate:
                 continue
             if f.corruption_rate > 0.0 and self.rng.random() < f.corruption_rate:
-                b ^= 1 << self.rng.randrange(8)
+                out.append(b ^ (1 << self.rng.randrange(8)))
+                continue
             out.append(b)
         return bytes(out)
-

@@ -10,6 +10,7 @@ arrives for ``link_timeout_s``). A TransportError anywhere goes back to DISCONNE
 
 from __future__ import annotations
 
+import contextlib
 import enum
 import math
 from collections.abc import Callable
@@ -50,8 +51,13 @@ class LinkSettings:
     reconnect_max_s: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("heartbeat_period_s", "hello_period_s", "link_timeout_s", "ack_timeout_s",
-                     "reconnect_min_s"):
+        for name in (
+            "heartbeat_period_s",
+            "hello_period_s",
+            "link_timeout_s",
+            "ack_timeout_s",
+            "reconnect_min_s",
+        ):
             if not getattr(self, name) > 0.0:
                 raise CommandError(f"{name} must be positive")
         if self.link_timeout_s <= self.heartbeat_period_s:
@@ -109,6 +115,7 @@ class BoardLinkDriver:
         clock: Clock,
         sleep: Callable[[float], None],
         settings: LinkSettings,
+        *,
         log: Callable[[str], None] | None = None,
     ) -> None:
         self._factory = transport_factory
@@ -147,10 +154,8 @@ class BoardLinkDriver:
     def close(self) -> None:
         self._wanted_open = False
         if self._transport is not None:
-            try:
+            with contextlib.suppress(HopperError):
                 self._transport.close()
-            except HopperError:
-                pass
         self._transport = None
         self._set_down(LinkState.DISCONNECTED)
 
@@ -168,10 +173,8 @@ class BoardLinkDriver:
             self._log(f"board link lost: {err}")
         self.last_error = str(err)
         if self._transport is not None:
-            try:
+            with contextlib.suppress(HopperError):
                 self._transport.close()
-            except HopperError:
-                pass
         self._transport = None
         self._set_down(LinkState.DISCONNECTED)
         self._next_connect = now + self._backoff
@@ -222,7 +225,9 @@ class BoardLinkDriver:
                 break
             crc_before = self._parser.crc_errors + self._parser.malformed
             frames = self._parser.feed(data)
-            self.counters.crc_errors += self._parser.crc_errors + self._parser.malformed - crc_before
+            self.counters.crc_errors += (
+                self._parser.crc_errors + self._parser.malformed - crc_before
+            )
             for f in frames:
                 self.counters.frames_received += 1
                 self._last_rx = now
@@ -240,7 +245,9 @@ class BoardLinkDriver:
                 self._next_hello = now
                 return
             if now >= self._next_heartbeat:
-                f = self._send(MsgType.HEARTBEAT, hl.heartbeat(int(now * 1000)), hl.FLAG_ACK_REQUEST)
+                f = self._send(
+                    MsgType.HEARTBEAT, hl.heartbeat(int(now * 1000)), hl.FLAG_ACK_REQUEST
+                )
                 self._heartbeats[f.seq] = now
                 if len(self._heartbeats) > 16:
                     self._heartbeats.pop(next(iter(self._heartbeats)))
@@ -249,8 +256,9 @@ class BoardLinkDriver:
                 if now - pend.sent_at < self.settings.ack_timeout_s:
                     continue
                 if pend.attempts > self.settings.retries:
-                    pend.done, pend.error = True, (
-                        f"no ACK for command {seq} after {pend.attempts} tries"
+                    pend.done, pend.error = (
+                        True,
+                        (f"no ACK for command {seq} after {pend.attempts} tries"),
                     )
                     self.counters.timeouts += 1
                     del self._pending[seq]
@@ -311,7 +319,9 @@ class BoardLinkDriver:
                 if len(sr.adc_raw) != len(self._channels):
                     raise ProtocolError("sensor report channel count differs from the handshake")
                 r.adc_raw = list(sr.adc_raw)
-                r.adc_values = [c.to_value(x) for c, x in zip(self._channels, sr.adc_raw, strict=True)]
+                r.adc_values = [
+                    c.to_value(x) for c, x in zip(self._channels, sr.adc_raw, strict=True)
+                ]
                 r.digital_inputs = sr.digital_inputs
                 r.digital_outputs = sr.digital_outputs
                 r.board_uptime_ms = sr.uptime_ms
@@ -328,9 +338,18 @@ class BoardLinkDriver:
     def reading(self) -> BoardReading:
         r = self._reading
         return BoardReading(
-            list(r.adc_names), list(r.adc_raw), list(r.adc_values), list(r.adc_units),
-            r.digital_inputs, r.digital_outputs, r.board_uptime_ms, self.state is LinkState.UP,
-            r.protocol_version, r.firmware_version, r.round_trip_time, r.stamp,
+            list(r.adc_names),
+            list(r.adc_raw),
+            list(r.adc_values),
+            list(r.adc_units),
+            r.digital_inputs,
+            r.digital_outputs,
+            r.board_uptime_ms,
+            self.state is LinkState.UP,
+            r.protocol_version,
+            r.firmware_version,
+            r.round_trip_time,
+            r.stamp,
         )
 
     def result(self, seq: int) -> tuple[bool, int | None, str]:
@@ -395,8 +414,13 @@ class BoardLinkDriver:
 class TunnelTransport(TransportBase):
     """The servo bus through the board (a :class:`Transport` for the servo driver)."""
 
-    def __init__(self, link: BoardLinkDriver, clock: Clock, sleep: Callable[[float], None],
-                 baudrate: int = 1_000_000) -> None:
+    def __init__(
+        self,
+        link: BoardLinkDriver,
+        clock: Clock,
+        sleep: Callable[[float], None],
+        baudrate: int = 1_000_000,
+    ) -> None:
         self.link = link
         self.clock = clock
         self.sleep = sleep

@@ -23,6 +23,7 @@ Recovery behaviour (docs/hardware-io.md):
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import math
@@ -154,6 +155,7 @@ class ServoBusDriver:
         sleep: Callable[[float], None],
         settings: BusSettings,
         calibrations: Sequence[ServoCalibration],
+        *,
         log: Callable[[str], None] | None = None,
     ) -> None:
         if not calibrations:
@@ -234,10 +236,8 @@ class ServoBusDriver:
 
     def _drop_transport(self) -> None:
         if self._transport is not None:
-            try:
+            with contextlib.suppress(HopperError):
                 self._transport.close()
-            except HopperError:
-                pass
         self._transport = None
 
     def _lost(self, now: float, err: Exception) -> None:
@@ -306,9 +306,7 @@ class ServoBusDriver:
     # ----- transactions ---------------------------------------------------------------------
     def _deadline(self, tx_len: int, rx_len: int, s: _Servo | None) -> float:
         delay = (s.cal.return_delay_us if s is not None and s.configured else 500) * 1e-6
-        return (
-            wire_time(tx_len + rx_len, self._baud) + delay + self.settings.latency_margin_s
-        )
+        return wire_time(tx_len + rx_len, self._baud) + delay + self.settings.latency_margin_s
 
     def transact(self, servo_id: int, frame: bytes, reply_params: int | None) -> p.Packet | None:
         """Send ``frame``; if ``reply_params`` is not None, wait for that servo's status.
@@ -334,7 +332,9 @@ class ServoBusDriver:
             if reply_params is None:
                 return None
             try:
-                pkt = self._await(servo_id, reply_params, self._deadline(len(frame), 6 + reply_params, s))
+                pkt = self._await(
+                    servo_id, reply_params, self._deadline(len(frame), 6 + reply_params, s)
+                )
             except DeviceTimeoutError as e:
                 self.counters.timeouts += 1
                 c.timeouts += 1
@@ -472,7 +472,9 @@ class ServoBusDriver:
             return
         s.counters.brownouts += 1
         self.counters.brownouts += 1
-        self._log(f"servo {s.cal.name} ({s.cal.id}): RAM lost (brownout), re-applying configuration")
+        self._log(
+            f"servo {s.cal.name} ({s.cal.id}): RAM lost (brownout), re-applying configuration"
+        )
         self._apply_ram(s)
 
     # ----- polling --------------------------------------------------------------------------

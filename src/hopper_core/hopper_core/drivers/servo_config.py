@@ -70,7 +70,9 @@ class ServoCalibration:
         if not 0 <= self.return_delay_us <= 508:
             raise ConfigError(f"servo {self.name}: return_delay_us 0..508")
         if not 5.0 <= self.min_voltage < self.max_voltage <= 25.0:
-            raise ConfigError(f"servo {self.name}: voltage window must satisfy 5 <= min < max <= 25")
+            raise ConfigError(
+                f"servo {self.name}: voltage window must satisfy 5 <= min < max <= 25"
+            )
 
     # ----- frame conversions ----------------------------------------------------------------
     def joint_to_ticks(self, angle: float) -> int:
@@ -91,10 +93,15 @@ class ServoCalibration:
         cw, ccw = self.angle_limit_ticks()
         values = {
             5: self.return_delay_us // 2,
-            6: cw & 0xFF, 7: cw >> 8, 8: ccw & 0xFF, 9: ccw >> 8,
+            6: cw & 0xFF,
+            7: cw >> 8,
+            8: ccw & 0xFF,
+            9: ccw >> 8,
             11: self.temperature_limit,
-            12: round(self.min_voltage * 10), 13: round(self.max_voltage * 10),
-            14: round(self.max_torque * 1023) & 0xFF, 15: round(self.max_torque * 1023) >> 8,
+            12: round(self.min_voltage * 10),
+            13: round(self.max_voltage * 10),
+            14: round(self.max_torque * 1023) & 0xFF,
+            15: round(self.max_torque * 1023) >> 8,
             16: 2,
             17: 0x24,
             18: self.alarm_shutdown,
@@ -104,10 +111,14 @@ class ServoCalibration:
     def ram_image(self) -> dict[int, int]:
         """Address -> byte of the RAM settings lost on a brownout (torque and goal apart)."""
         return {
-            26: self.compliance_margin, 27: self.compliance_margin,
-            28: self.compliance_slope, 29: self.compliance_slope,
-            34: self.acceleration, 35: self.deceleration,
-            48: self.punch & 0xFF, 49: self.punch >> 8,
+            26: self.compliance_margin,
+            27: self.compliance_margin,
+            28: self.compliance_slope,
+            29: self.compliance_slope,
+            34: self.acceleration,
+            35: self.deceleration,
+            48: self.punch & 0xFF,
+            49: self.punch >> 8,
         }
 
 

@@ -181,7 +181,9 @@ def sync_write(address: int, length: int, items: Iterable[tuple[int, bytes]]) ->
         if servo_id in seen:
             raise ProtocolError(f"servo id {servo_id} twice in one SYNC_WRITE")
         if len(data) != length:
-            raise ProtocolError(f"SYNC_WRITE item for id {servo_id}: {len(data)} bytes, not {length}")
+            raise ProtocolError(
+                f"SYNC_WRITE item for id {servo_id}: {len(data)} bytes, not {length}"
+            )
         seen.add(servo_id)
         params.append(servo_id)
         params += data

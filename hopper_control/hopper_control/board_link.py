@@ -1,0 +1,314 @@
+"""board_link: the MultiFLEX2-AVR over hopper-link as a lifecycle node (thin adapter).
+
+Publishes ``board/state`` (hopper_msgs/BoardState) at ``publish_rate_hz`` and ``diagnostics``
+at 1 Hz and at once when the level changes; service ``board/set_outputs`` sets digital outputs
+and answers with the outputs the board acknowledged. The port is opened in on_configure and
+closed in on_cleanup/on_shutdown; the core driver reconnects with backoff while active.
+
+The link is serviced by a timer (non-blocking reads); the outputs service waits at most
+(retries + 1.5) x ack_timeout_s for the ACK, servicing the link meanwhile.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.lifecycle import Node, State, TransitionCallbackReturn
+
+from hopper_core.cli.realtime import SystemClock
+from hopper_core.drivers.board_link import BoardLinkDriver, LinkSettings, LinkState
+from hopper_core.errors import CommandError, HopperError
+from hopper_core.transport import SerialTransport
+from hopper_msgs.msg import BoardState, ErrorCode
+from hopper_msgs.srv import SetBoardOutputs
+
+_T = ParameterType
+
+PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
+    "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
+    "port": ("/dev/ttyACM0", _T.PARAMETER_STRING, "serial device, pty or pyserial URL", None),
+    "baud": (115_200, _T.PARAMETER_INTEGER, "link baud rate, bps", (9600, 4_000_000)),
+    "step_rate_hz": (100.0, _T.PARAMETER_DOUBLE, "link service rate, Hz", (10.0, 1000.0)),
+    "publish_rate_hz": (20.0, _T.PARAMETER_DOUBLE, "board/state rate, Hz", (0.1, 200.0)),
+    "heartbeat_period_s": (0.1, _T.PARAMETER_DOUBLE, "host heartbeat period, s", (0.01, 10.0)),
+    "hello_period_s": (0.2, _T.PARAMETER_DOUBLE, "handshake retry period, s", (0.01, 10.0)),
+    "link_timeout_s": (
+        0.3,
+        _T.PARAMETER_DOUBLE,
+        "silence after which the link is down, s",
+        (0.02, 30.0),
+    ),
+    "ack_timeout_s": (
+        0.05,
+        _T.PARAMETER_DOUBLE,
+        "wait per try of an acknowledged command, s",
+        (0.001, 5.0),
+    ),
+    "retries": (3, _T.PARAMETER_INTEGER, "retransmissions of an unacknowledged command", (0, 10)),
+    "reconnect_min_s": (0.1, _T.PARAMETER_DOUBLE, "first reconnect backoff, s", (0.01, 10.0)),
+    "reconnect_max_s": (0.5, _T.PARAMETER_DOUBLE, "largest reconnect backoff, s", (0.01, 60.0)),
+    "diagnostics_period_s": (
+        1.0,
+        _T.PARAMETER_DOUBLE,
+        "diagnostics publication period, s",
+        (0.1, 60.0),
+    ),
+    "frame_id": ("board", _T.PARAMETER_STRING, "header.frame_id of board/state", None),
+}
+
+
+def _descriptor(
+    name: str, ptype: int, text: str, bounds: tuple[float, float] | None
+) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=name, type=ptype, description=text)
+    if bounds is not None and ptype == _T.PARAMETER_INTEGER:
+        d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=0)]
+    elif bounds is not None and ptype == _T.PARAMETER_DOUBLE:
+        d.floating_point_range = [
+            FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)
+        ]
+    return d
+
+
+class BoardLinkNode(Node):
+    """Lifecycle node owning the hopper-link connection to the board."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("board_link", **kwargs)
+        for name, (default, ptype, text, bounds) in PARAMETERS.items():
+            self.declare_parameter(name, default, _descriptor(name, ptype, text, bounds))
+        self._group = MutuallyExclusiveCallbackGroup()
+        self._wall = SystemClock()
+        self._driver: BoardLinkDriver | None = None
+        self._active = False
+        self._timers: list[Any] = []
+        self._last_level: int | None = None
+        self._state_pub: Any = None
+        self._diag_pub: Any = None
+        self._service: Any = None
+        if self.get_parameter("autostart").value:
+            self._autostart = self.create_timer(0.0, self._on_autostart, callback_group=self._group)
+
+    def _on_autostart(self) -> None:
+        self._autostart.cancel()
+        self.destroy_timer(self._autostart)
+        if self.trigger_configure() == TransitionCallbackReturn.SUCCESS:
+            self.trigger_activate()
+
+    def _p(self, name: str) -> Any:
+        return self.get_parameter(name).value
+
+    @property
+    def driver(self) -> BoardLinkDriver | None:
+        return self._driver
+
+    # ----- lifecycle ------------------------------------------------------------------------
+    def on_configure(self, state: State) -> TransitionCallbackReturn:
+        try:
+            settings = LinkSettings(
+                port=self._p("port"),
+                baud=self._p("baud"),
+                heartbeat_period_s=self._p("heartbeat_period_s"),
+                hello_period_s=self._p("hello_period_s"),
+                link_timeout_s=self._p("link_timeout_s"),
+                ack_timeout_s=self._p("ack_timeout_s"),
+                retries=self._p("retries"),
+                reconnect_min_s=self._p("reconnect_min_s"),
+                reconnect_max_s=self._p("reconnect_max_s"),
+            )
+        except HopperError as e:
+            self.get_logger().error(f"configuration refused: {e}")
+            return TransitionCallbackReturn.FAILURE
+        clock = self._wall
+
+        def factory() -> SerialTransport:
+            return SerialTransport(settings.port, settings.baud, clock)
+
+        self._driver = BoardLinkDriver(
+            factory, clock, clock.sleep, settings, log=self.get_logger().info
+        )
+        self._state_pub = self.create_lifecycle_publisher(BoardState, "board/state", 10)
+        self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "diagnostics", 10)
+        self._service = self.create_service(
+            SetBoardOutputs, "board/set_outputs", self._on_set_outputs, callback_group=self._group
+        )
+        self._driver.open()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: State) -> TransitionCallbackReturn:
+        self._active = True
+        self._timers = [
+            self.create_timer(
+                1.0 / float(self._p("step_rate_hz")), self._on_step, callback_group=self._group
+            ),
+            self.create_timer(
+                1.0 / float(self._p("publish_rate_hz")),
+                self._publish_state,
+                callback_group=self._group,
+            ),
+            self.create_timer(
+                float(self._p("diagnostics_period_s")),
+                self._publish_diagnostics,
+                callback_group=self._group,
+            ),
+        ]
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: State) -> TransitionCallbackReturn:
+        self._active = False
+        self._drop_timers()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: State) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: State) -> TransitionCallbackReturn:
+        self.release()
+        return TransitionCallbackReturn.SUCCESS
+
+    def _drop_timers(self) -> None:
+        for t in self._timers:
+            t.cancel()
+            self.destroy_timer(t)
+        self._timers = []
+
+    def release(self) -> None:
+        """Stop servicing the link and close the port (idempotent)."""
+        self._active = False
+        self._drop_timers()
+        if self._driver is not None:
+            self._driver.close()
+            self._driver = None
+        if self._service is not None:
+            self.destroy_service(self._service)
+            self._service = None
+        for pub in (self._state_pub, self._diag_pub):
+            if pub is not None:
+                self.destroy_lifecycle_publisher(pub)
+        self._state_pub = self._diag_pub = None
+
+    # ----- callbacks --------------------------------------------------------------------------
+    def _health(self) -> tuple[int, str]:
+        assert self._driver is not None
+        d = self._driver
+        if d.state is LinkState.DISCONNECTED:
+            return 2, f"board port disconnected: {d.last_error or 'not open'}"
+        if d.state is LinkState.HANDSHAKE:
+            return 2, "board not answering (handshake)"
+        return 0, f"link up ({d.reading().firmware_version})"
+
+    def _on_step(self) -> None:
+        if self._driver is None:
+            return
+        try:
+            self._driver.step()
+        except HopperError as e:
+            self.get_logger().error(f"link step failed: {e}")
+        if self._health()[0] != self._last_level:
+            self._publish_diagnostics()
+
+    def _publish_state(self) -> None:
+        if self._driver is None or self._state_pub is None:
+            return
+        r = self._driver.reading()
+        c = self._driver.counters
+        msg = BoardState()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = str(self._p("frame_id"))
+        msg.adc_names = list(r.adc_names)
+        msg.adc_raw = [int(x) & 0xFFFF for x in r.adc_raw]
+        msg.adc_values = [float(v) if r.link_up else math.nan for v in r.adc_values]
+        msg.adc_units = list(r.adc_units)
+        msg.digital_inputs = int(r.digital_inputs)
+        msg.digital_outputs = int(r.digital_outputs)
+        msg.board_uptime_ms = int(r.board_uptime_ms)
+        msg.link_up = bool(r.link_up)
+        msg.protocol_version = int(r.protocol_version)
+        msg.firmware_version = r.firmware_version
+        msg.frames_received = c.frames_received & 0xFFFFFFFF
+        msg.frames_sent = c.frames_sent & 0xFFFFFFFF
+        msg.crc_errors = c.crc_errors & 0xFFFFFFFF
+        msg.timeouts = c.timeouts & 0xFFFFFFFF
+        msg.retries = c.retries & 0xFFFFFFFF
+        msg.reconnects = c.reconnects & 0xFFFFFFFF
+        msg.round_trip_time = float(r.round_trip_time)
+        self._state_pub.publish(msg)
+
+    def _on_set_outputs(self, req: SetBoardOutputs.Request, res: SetBoardOutputs.Response) -> Any:
+        if not self._active or self._driver is None:
+            res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, "board_link is not active"
+            return res
+        try:
+            res.digital_outputs = self._driver.set_outputs(int(req.mask), int(req.values))
+            res.error_code = ErrorCode.NONE
+        except CommandError as e:
+            res.error_code, res.error_msg = ErrorCode.INVALID_ARGUMENT, str(e)
+        except TimeoutError as e:
+            res.error_code, res.error_msg = ErrorCode.TIMEOUT, str(e)
+        except HopperError as e:
+            res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, str(e)
+        if res.error_code != ErrorCode.NONE:
+            self.get_logger().warning(f"set_outputs failed: {res.error_msg}")
+            res.digital_outputs = self._driver.reading().digital_outputs if self._driver else 0
+        return res
+
+    def _publish_diagnostics(self) -> None:
+        if self._driver is None or self._diag_pub is None:
+            return
+        level, message = self._health()
+        self._last_level = level
+        c = self._driver.counters
+        r = self._driver.reading()
+        st = DiagnosticStatus()
+        st.level = bytes([level])
+        st.name = f"{self.get_name()}: link"
+        st.hardware_id = self._driver.settings.port
+        st.message = message
+        st.values = [
+            KeyValue(key=k, value=str(v))
+            for k, v in {
+                "state": self._driver.state.value,
+                "firmware": r.firmware_version,
+                "protocol_version": r.protocol_version,
+                "frames_received": c.frames_received,
+                "frames_sent": c.frames_sent,
+                "crc_errors": c.crc_errors,
+                "timeouts": c.timeouts,
+                "retries": c.retries,
+                "reconnects": c.reconnects,
+                "disconnects": c.disconnects,
+                "lost_frames": c.lost_frames,
+                "nacks": c.nacks,
+                "round_trip_ms": f"{r.round_trip_time * 1e3:.3f}",
+            }.items()
+        ]
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        array.status = [st]
+        self._diag_pub.publish(array)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = BoardLinkNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.release()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,230 @@
+"""Power monitor: battery state of charge, solar harvest and the energy budget of the next hop.
+
+Reads the raw ADC channels of ``board/state`` (from the board link or the simulator), folds them
+into :mod:`hopper_core.power` estimators and publishes ``power/battery``
+(sensor_msgs/BatteryState), ``power/solar`` and ``power/budget`` at ``publish_rate_hz``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import BatteryState
+
+from hopper_core.power import (
+    BatteryParams,
+    BudgetParams,
+    SocEstimator,
+    SolarParams,
+    SolarTracker,
+    energy_budget,
+)
+from hopper_core.power.battery import BatteryEstimate
+from hopper_core.power.solar import SolarEstimate
+from hopper_msgs.msg import BoardState, EnergyBudget, SolarState
+
+REQUIRED_CHANNELS = (
+    BoardState.ADC_BATTERY_VOLTAGE,
+    BoardState.ADC_BATTERY_CURRENT,
+    BoardState.ADC_SOLAR_VOLTAGE,
+    BoardState.ADC_SOLAR_CURRENT,
+)
+
+
+def _range(lo: float, hi: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+
+
+class PowerMonitorNode(Node):
+    """Thin adapter: board/state -> hopper_core.power -> power/* topics."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("power_monitor", **kwargs)
+
+        def param(name: str, default: Any, description: str, lo: float, hi: float) -> Any:
+            descriptor = ParameterDescriptor(description=description)
+            if isinstance(default, int) and not isinstance(default, bool):
+                descriptor.integer_range = [
+                    IntegerRange(from_value=int(lo), to_value=int(hi), step=1)
+                ]
+            else:
+                descriptor.floating_point_range = _range(lo, hi)
+            return self.declare_parameter(name, default, descriptor).value
+
+        battery = BatteryParams(
+            cells=param("battery.cells", 2, "LiPo cells in series", 1, 12),
+            capacity_ah=param("battery.capacity_ah", 1.0, "rated capacity, Ah", 0.01, 100.0),
+            internal_resistance_ohm=param(
+                "battery.internal_resistance_ohm", 0.06, "pack resistance, ohm", 0.0, 5.0
+            ),
+        )
+        solar = SolarParams(
+            area_m2=param("solar.area_m2", 0.018, "panel area, m^2", 1e-4, 10.0),
+            efficiency=param("solar.efficiency", 0.20, "cell efficiency at MPP, 0..1", 0.01, 1.0),
+        )
+        self._budget = BudgetParams(
+            spring_energy_full_j=param(
+                "budget.spring_energy_full_j", 9.0, "spring energy at full charge, J", 0.0, 1e3
+            ),
+            charge_efficiency=param(
+                "budget.charge_efficiency", 0.25, "battery-to-spring efficiency, 0..1", 0.01, 1.0
+            ),
+            charge_time_s=param(
+                "budget.charge_time_s", 60.0, "charge time at full charge, s", 0.0, 3600.0
+            ),
+            electronics_power_w=param(
+                "budget.electronics_power_w", 0.8, "electronics load while charging, W", 0.0, 100.0
+            ),
+            reserve_fraction=param(
+                "budget.reserve_fraction", 0.2, "state of charge kept in reserve, 0..1", 0.0, 0.99
+            ),
+        )
+        self._charge_level = float(
+            param("charge_level", 1.0, "charge level the budget is for, 0..1", 0.0, 1.0)
+        )
+        rate = float(
+            param("publish_rate_hz", 1.0, "rate of power/* and diagnostics, Hz", 0.01, 100.0)
+        )
+        self._battery_params = battery
+        self._soc = SocEstimator(battery)
+        self._solar = SolarTracker(solar)
+        self._last_stamp_s = math.nan
+        self._battery: BatteryEstimate | None = None
+        self._solar_est: SolarEstimate | None = None
+        self._problem = "no board/state yet"
+        self._temperature = math.nan
+
+        self.create_subscription(BoardState, "board/state", self._on_board_state, 10)
+        self._battery_pub = self.create_publisher(BatteryState, "power/battery", 10)
+        self._solar_pub = self.create_publisher(SolarState, "power/solar", 10)
+        self._budget_pub = self.create_publisher(EnergyBudget, "power/budget", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_timer(1.0 / rate, self._publish)
+
+    def _on_board_state(self, msg: BoardState) -> None:
+        if len(msg.adc_names) != len(msg.adc_values):
+            self._problem = "board/state: adc_names and adc_values differ in length; report ignored"
+            return
+        values = dict(zip(msg.adc_names, msg.adc_values, strict=True))
+        missing = [c for c in REQUIRED_CHANNELS if c not in values]
+        if missing:
+            self._problem = f"board/state lacks channel(s) {', '.join(missing)}; report ignored"
+            return
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        dt = 0.0 if math.isnan(self._last_stamp_s) else stamp - self._last_stamp_s
+        if dt < 0.0:
+            self._problem = f"board/state stamp went back {-dt:.3f} s; report ignored"
+            return
+        self._last_stamp_s = stamp
+        self._battery = self._soc.update(
+            values[BoardState.ADC_BATTERY_VOLTAGE], values[BoardState.ADC_BATTERY_CURRENT], dt
+        )
+        self._solar_est = self._solar.update(
+            values[BoardState.ADC_SOLAR_VOLTAGE], values[BoardState.ADC_SOLAR_CURRENT], dt
+        )
+        self._temperature = values.get(BoardState.ADC_BATTERY_TEMPERATURE, math.nan)
+        self._problem = self._battery.fault
+
+    def _publish(self) -> None:
+        now = self.get_clock().now().to_msg()
+        b, s = self._battery, self._solar_est
+        if b is not None and s is not None:
+            battery = BatteryState()
+            battery.header.stamp = now
+            battery.header.frame_id = "battery"
+            battery.voltage = b.voltage_v
+            battery.current = b.current_a
+            battery.temperature = self._temperature
+            battery.charge = b.charge_ah
+            battery.capacity = self._battery_params.capacity_ah
+            battery.design_capacity = self._battery_params.capacity_ah
+            battery.percentage = b.soc  # 0..1, NaN while unknown
+            battery.power_supply_status = (
+                BatteryState.POWER_SUPPLY_STATUS_CHARGING
+                if b.charging
+                else BatteryState.POWER_SUPPLY_STATUS_DISCHARGING
+            )
+            battery.power_supply_health = BatteryState.POWER_SUPPLY_HEALTH_UNKNOWN
+            battery.power_supply_technology = BatteryState.POWER_SUPPLY_TECHNOLOGY_LIPO
+            battery.present = True
+            battery.cell_voltage = [
+                b.voltage_v / self._battery_params.cells
+            ] * self._battery_params.cells
+            self._battery_pub.publish(battery)
+
+            solar = SolarState(
+                voltage=s.voltage_v,
+                current=s.current_a,
+                power=s.power_w,
+                irradiance=s.irradiance_w_m2,
+                temperature=self._temperature,
+                harvested_energy=s.harvested_j,
+                charging=s.charging,
+            )
+            solar.header.stamp = now
+            solar.header.frame_id = "solar_panel"
+            self._solar_pub.publish(solar)
+
+            load = s.power_w - b.voltage_v * b.current_a
+            budget = energy_budget(
+                self._budget,
+                charge_level=self._charge_level,
+                soc=b.soc,
+                battery_energy_full_j=self._battery_params.energy_j,
+                solar_power_w=s.power_w,
+                load_power_w=load,
+            )
+            out = EnergyBudget(
+                energy_per_hop=budget.energy_per_hop_j,
+                charge_level=budget.charge_level,
+                spring_energy=budget.spring_energy_j,
+                battery_energy=budget.battery_energy_j,
+                solar_power=budget.solar_power_w,
+                load_power=budget.load_power_w,
+                net_power=budget.net_power_w,
+                time_to_next_hop=budget.time_to_next_hop_s,
+                hops_available=budget.hops_available,
+                hop_allowed=budget.hop_allowed,
+                reason=budget.reason,
+            )
+            out.header.stamp = now
+            self._budget_pub.publish(out)
+        status = DiagnosticStatus(
+            level=DiagnosticStatus.WARN if self._problem else DiagnosticStatus.OK,
+            name=f"{self.get_name()}: battery",
+            hardware_id="battery",
+            message=self._problem or "ok",
+            values=[KeyValue(key="soc", value=f"{b.soc:.3f}" if b else "nan")],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = now
+        self._diag_pub.publish(array)
+
+    def summary(self) -> str:
+        """One line on the battery, the sun and the next hop, printed when the node stops."""
+        b, s = self._battery, self._solar_est
+        if b is None or s is None:
+            return f"no estimate: {self._problem}"
+        return (
+            f"battery {b.voltage_v:.2f} V, {b.soc * 100:.0f} %; solar {s.power_w:.2f} W, "
+            f"harvested {s.harvested_j:.1f} J"
+        )
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = PowerMonitorNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        print(f"[power_monitor] {node.summary()}", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()

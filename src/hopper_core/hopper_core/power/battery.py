@@ -1,0 +1,119 @@
+"""LiPo pack model and a state-of-charge estimator (coulomb counting, corrected at rest by OCV).
+
+Current sign: positive = charging the battery (as the board's ``battery_current`` channel).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hopper_core.errors import ConfigError
+
+# Open-circuit voltage of one LiPo cell versus state of charge, V (typical 1C-rated cell at 25 degC).
+_SOC_POINTS = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0])
+_CELL_OCV_V = np.array([3.27, 3.61, 3.69, 3.73, 3.77, 3.79, 3.82, 3.87, 3.92, 3.98, 4.06, 4.20])
+
+
+def open_circuit_voltage(soc: float, cells: int) -> float:
+    """Pack open-circuit voltage at ``soc`` (0..1), V."""
+    return float(np.interp(min(1.0, max(0.0, soc)), _SOC_POINTS, _CELL_OCV_V)) * cells
+
+
+def soc_from_ocv(voltage_v: float, cells: int) -> float:
+    """State of charge (0..1) whose open-circuit voltage is ``voltage_v``."""
+    return float(np.interp(voltage_v / cells, _CELL_OCV_V, _SOC_POINTS))
+
+
+@dataclass(frozen=True)
+class BatteryParams:
+    cells: int = 2  # in series (2S, 7.4 V nominal)
+    capacity_ah: float = 1.0  # rated capacity, Ah
+    internal_resistance_ohm: float = 0.06  # whole pack
+    rest_current_a: float = 0.03  # below this |I| the pack is resting and OCV is trusted
+    rest_time_s: float = 30.0  # rest needed before trusting OCV
+    ocv_gain_per_s: float = 0.01  # how fast the estimate follows OCV at rest, 1/s
+    min_cell_voltage_v: float = 3.0
+    max_cell_voltage_v: float = 4.25
+
+    def __post_init__(self) -> None:
+        if self.cells < 1:
+            raise ConfigError(f"cells must be >= 1, got {self.cells}")
+        for name in ("capacity_ah", "rest_time_s", "ocv_gain_per_s"):
+            if not getattr(self, name) > 0.0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.internal_resistance_ohm < 0.0:
+            raise ConfigError(
+                f"internal_resistance_ohm must be >= 0, got {self.internal_resistance_ohm}"
+            )
+
+    @property
+    def nominal_voltage_v(self) -> float:
+        return 3.7 * self.cells
+
+    @property
+    def energy_j(self) -> float:
+        """Rated energy, J."""
+        return self.capacity_ah * 3600.0 * self.nominal_voltage_v
+
+
+@dataclass(frozen=True)
+class BatteryEstimate:
+    soc: float  # 0..1, NaN before the first valid measurement
+    voltage_v: float
+    current_a: float  # positive = charging
+    charge_ah: float  # soc * capacity
+    energy_j: float  # soc * rated energy
+    charging: bool
+    fault: str  # empty when the measurement is plausible
+
+
+class SocEstimator:
+    """Coulomb counting from the measured current, pulled towards the OCV estimate at rest."""
+
+    def __init__(self, params: BatteryParams) -> None:
+        self.params = params
+        self._soc = math.nan
+        self._rest_s = 0.0
+
+    @property
+    def soc(self) -> float:
+        return self._soc
+
+    def update(self, voltage_v: float, current_a: float, dt_s: float) -> BatteryEstimate:
+        """Fold one measurement taken ``dt_s`` after the previous one into the estimate."""
+        p = self.params
+        fault = ""
+        if not (math.isfinite(voltage_v) and math.isfinite(current_a)) or dt_s < 0.0:
+            fault = f"invalid measurement (V={voltage_v}, I={current_a}, dt={dt_s})"
+        elif (
+            not p.min_cell_voltage_v * p.cells * 0.5 <= voltage_v <= p.max_cell_voltage_v * p.cells
+        ):
+            fault = f"battery voltage {voltage_v:.2f} V implausible for {p.cells}S"
+        if fault:
+            return self._estimate(voltage_v, current_a, fault)
+        ocv_soc = soc_from_ocv(voltage_v - current_a * p.internal_resistance_ohm, p.cells)
+        if math.isnan(self._soc):
+            self._soc = ocv_soc
+        else:
+            self._soc += current_a * dt_s / (p.capacity_ah * 3600.0)
+            self._rest_s = self._rest_s + dt_s if abs(current_a) < p.rest_current_a else 0.0
+            if self._rest_s >= p.rest_time_s:
+                k = min(1.0, p.ocv_gain_per_s * dt_s)
+                self._soc += k * (ocv_soc - self._soc)
+        self._soc = min(1.0, max(0.0, self._soc))
+        return self._estimate(voltage_v, current_a, "")
+
+    def _estimate(self, voltage_v: float, current_a: float, fault: str) -> BatteryEstimate:
+        p = self.params
+        return BatteryEstimate(
+            soc=self._soc,
+            voltage_v=voltage_v,
+            current_a=current_a,
+            charge_ah=self._soc * p.capacity_ah,
+            energy_j=self._soc * p.energy_j,
+            charging=current_a > p.rest_current_a,
+            fault=fault,
+        )

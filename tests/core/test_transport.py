@@ -1,0 +1,80 @@
+"""SerialTransport over pyserial URLs and a real pty: echo discard, RTS direction, timeouts."""
+
+from __future__ import annotations
+
+import os
+import random
+import time
+from pathlib import Path
+
+import pytest
+
+from hopper_core.cli.realtime import SystemClock
+from hopper_core.devices.pty_server import PtyServer
+from hopper_core.devices.servo_bus import BusFaults, ServoBusEmulator
+from hopper_core.errors import DeviceTimeoutError, TransportError
+from hopper_core.protocol import cds5500 as p
+from hopper_core.timebase import ManualClock
+from hopper_core.transport import SerialTransport, Transport, read_exact
+
+
+def test_loop_url_context_manager_and_timeout() -> None:
+    clock = SystemClock()
+    with SerialTransport("loop://", 115200, clock) as t:
+        assert isinstance(t, Transport) and t.is_open
+        t.write(b"abc")
+        assert read_exact(t, 3, clock, 0.5) == b"abc"
+        start = time.monotonic()
+        assert t.read(10, 0.05) == b""
+        assert 0.04 <= time.monotonic() - start < 0.5
+        with pytest.raises(DeviceTimeoutError):
+            read_exact(t, 1, clock, 0.02)
+    assert not t.is_open
+
+
+def test_echo_is_discarded_on_loopback_adapter() -> None:
+    clock = SystemClock()
+    with SerialTransport("loop://", 115200, clock, echo=True) as t:
+        t.write(b"\xff\xff\x01\x02\x01\xfb")  # loop:// echoes everything, like such adapters
+        assert t.read(16, 0.02) == b""
+
+
+def test_rts_direction_toggles() -> None:
+    clock = SystemClock()
+    with SerialTransport("loop://", 115200, clock, rts_direction=True) as t:
+        t.write(b"x")
+        assert t._port.rts is False  # released for the answer
+        assert t.read(4, 0.1) == b"x"
+
+
+def test_open_failure_is_a_transport_error(tmp_path: Path) -> None:
+    t = SerialTransport(str(tmp_path / "nope"), 1_000_000, ManualClock())
+    with pytest.raises(TransportError, match="cannot open"):
+        t.open()
+    with pytest.raises(TransportError):
+        t.write(b"x")
+    assert isinstance(TransportError("x"), OSError)
+
+
+def test_pty_round_trip_echo_adapter_and_disconnect(tmp_path: Path) -> None:
+    clock = SystemClock()
+    bus = ServoBusEmulator(
+        [1], random.Random(0), faults=BusFaults(echo=True), start_time=clock.monotonic()
+    )
+    link = str(tmp_path / "bus")
+    with PtyServer(bus, clock, link=link) as server:
+        assert os.path.islink(link)
+        with SerialTransport(link, 1_000_000, clock, echo=True) as t:
+            t.write(p.ping(1))
+            answer = p.PacketParser().feed(read_exact(t, 6, clock, 0.5))
+            assert answer == [p.Packet(1, 0)]
+            server.disconnect()
+            assert not os.path.exists(link)
+            with pytest.raises(TransportError):
+                for _ in range(20):
+                    t.write(p.ping(1))
+                    t.read(6, 0.05)
+        server.reconnect()
+        with SerialTransport(link, 1_000_000, clock, echo=True) as t:
+            t.write(p.ping(1))
+            assert read_exact(t, 6, clock, 0.5) == p.status(1)

@@ -1,0 +1,141 @@
+"""board_link lifecycle node against the board emulator on a real pseudo-terminal."""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from _ros_helpers import spin_until
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hopper_control.board_link import PARAMETERS, BoardLinkNode
+from hopper_core.cli.realtime import SystemClock
+from hopper_core.devices import board as bd
+from hopper_core.devices.pty_server import PtyServer
+from hopper_msgs.msg import BoardState, ErrorCode
+from hopper_msgs.srv import SetBoardOutputs
+
+pytestmark = pytest.mark.ros
+CONFIG = Path(__file__).resolve().parents[2] / "hopper_bringup" / "config"
+
+
+@pytest.fixture
+def emulator(tmp_path: Path) -> Iterator[PtyServer]:
+    clock = SystemClock()
+    board = bd.BoardEmulator(random.Random(5), start_time=clock.monotonic())
+    server = PtyServer(board, clock, link=str(tmp_path / "board"))
+    server.start()
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+@pytest.fixture
+def rig(
+    ros_context: Any, executor: Any, emulator: PtyServer
+) -> Iterator[tuple[BoardLinkNode, Any, Node]]:
+    node = BoardLinkNode(
+        context=ros_context, parameter_overrides=[Parameter("port", value=emulator.path)]
+    )
+    probe = Node("board_probe", context=ros_context)
+    probe.states = []  # type: ignore[attr-defined]
+    probe.diags = []  # type: ignore[attr-defined]
+    probe.create_subscription(BoardState, "board/state", probe.states.append, 10)  # type: ignore[attr-defined]
+    probe.create_subscription(DiagnosticArray, "diagnostics", probe.diags.append, 10)  # type: ignore[attr-defined]
+    executor.add_node(node)
+    executor.add_node(probe)
+    try:
+        assert spin_until(executor, lambda: bool(probe.states) and probe.states[-1].link_up, 5.0)  # type: ignore[attr-defined]
+        yield node, executor, probe
+    finally:
+        node.release()
+        node.destroy_node()
+        probe.destroy_node()
+
+
+def _level(probe: Any) -> int | None:
+    for arr in reversed(probe.diags):
+        for st in arr.status:
+            if st.name.endswith(": link"):
+                return st.level[0] if isinstance(st.level, bytes) else int(st.level)
+    return None
+
+
+def test_board_state_reports_named_channels(rig: Any, emulator: PtyServer) -> None:
+    _node, executor, probe = rig
+    with emulator.locked() as board:
+        board.set_sensor("solar_voltage", 12.5)
+        board.digital_inputs = bd.DI_FOOT_CONTACT | bd.DI_UPRIGHT
+    assert spin_until(
+        executor,
+        lambda: (
+            abs(
+                dict(zip(probe.states[-1].adc_names, probe.states[-1].adc_values, strict=True)).get(
+                    "solar_voltage", 0.0
+                )
+                - 12.5
+            )
+            < 0.05
+        ),
+        2.0,
+    )
+    m = probe.states[-1]
+    assert m.digital_inputs == BoardState.DI_FOOT_CONTACT | BoardState.DI_UPRIGHT
+    assert BoardState.ADC_BATTERY_VOLTAGE in m.adc_names
+    assert len(m.adc_names) == len(m.adc_raw) == len(m.adc_values) == len(m.adc_units)
+    assert m.protocol_version == 1 and m.firmware_version
+    assert m.round_trip_time < 0.05
+    assert m.header.frame_id == "board"
+
+
+def test_set_outputs_service(rig: Any, ros_context: Any, emulator: PtyServer) -> None:
+    _node, executor, _probe = rig
+    client_node = Node("board_client", context=ros_context)
+    executor.add_node(client_node)
+    try:
+        cli = client_node.create_client(SetBoardOutputs, "board/set_outputs")
+        assert spin_until(executor, cli.service_is_ready, 3.0)
+        fut = cli.call_async(
+            SetBoardOutputs.Request(
+                mask=BoardState.DO_CAMERA_POWER, values=BoardState.DO_CAMERA_POWER
+            )
+        )
+        assert spin_until(executor, fut.done, 3.0)
+        assert fut.result().error_code == ErrorCode.NONE
+        assert fut.result().digital_outputs & BoardState.DO_CAMERA_POWER
+        with emulator.locked() as board:
+            assert board.outputs & bd.DO_CAMERA_POWER
+        fut = cli.call_async(SetBoardOutputs.Request(mask=1 << 30, values=1 << 30))
+        assert spin_until(executor, fut.done, 3.0)
+        assert (
+            fut.result().error_code == ErrorCode.HARDWARE_FAULT
+            and "BAD_VALUE" in fut.result().error_msg
+        )
+    finally:
+        client_node.destroy_node()
+
+
+def test_unplug_and_replug(rig: Any, emulator: PtyServer) -> None:
+    _node, executor, probe = rig
+    emulator.disconnect()
+    assert spin_until(executor, lambda: not probe.states[-1].link_up and _level(probe) == 2, 0.5)
+    spin_until(executor, lambda: False, 0.5)
+    emulator.reconnect()
+    assert spin_until(executor, lambda: probe.states[-1].link_up, 2.0)
+    assert spin_until(executor, lambda: probe.states[-1].reconnects >= 1, 1.0)
+
+
+def test_yaml_keys_are_declared_parameters() -> None:
+    doc = yaml.safe_load((CONFIG / "board_link.yaml").read_text())
+    assert list(doc) == ["board_link"]
+    params = doc["board_link"]["ros__parameters"]
+    assert set(params) == set(PARAMETERS)
+    for key, value in params.items():
+        assert type(value) is type(PARAMETERS[key][0]), key

@@ -1,0 +1,207 @@
+"""servo_driver lifecycle node against the emulated bus on a real pseudo-terminal."""
+
+from __future__ import annotations
+
+import math
+import random
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from _ros_helpers import spin_until
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hopper_control.servo_driver import PARAMETERS, ServoDriverNode
+from hopper_core.cli.realtime import SystemClock
+from hopper_core.devices.pty_server import PtyServer
+from hopper_core.devices.servo_bus import ServoBusEmulator
+from hopper_msgs.msg import ErrorCode, ServoCommand, ServoCommands, ServoStates
+from hopper_msgs.srv import ClearServoErrors, SetServoTorque
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "hopper_bringup" / "config"
+
+
+@pytest.fixture
+def emulator(tmp_path: Path) -> Iterator[PtyServer]:
+    clock = SystemClock()
+    bus = ServoBusEmulator([1, 2, 3, 4], random.Random(3), start_time=clock.monotonic())
+    server = PtyServer(bus, clock, link=str(tmp_path / "servo-bus"))
+    server.start()
+    try:
+        yield server
+    finally:
+        server.close()
+
+
+class Probe:
+    def __init__(self, node: Node) -> None:
+        self.states: list[tuple[float, ServoStates]] = []
+        self.diags: list[tuple[float, DiagnosticArray]] = []
+        node.create_subscription(
+            ServoStates, "servo/states", lambda m: self.states.append((time.monotonic(), m)), 10
+        )
+        node.create_subscription(
+            DiagnosticArray, "diagnostics", lambda m: self.diags.append((time.monotonic(), m)), 10
+        )
+        self.commands = node.create_publisher(ServoCommands, "servo/commands", 10)
+
+    def latest(self) -> ServoStates | None:
+        return self.states[-1][1] if self.states else None
+
+    def all_online(self) -> bool:
+        m = self.latest()
+        return m is not None and len(m.servos) == 4 and all(s.online for s in m.servos)
+
+    def bus_level(self) -> int | None:
+        for _, arr in reversed(self.diags):
+            for st in arr.status:
+                if st.name.endswith(": bus"):
+                    return st.level[0] if isinstance(st.level, bytes) else int(st.level)
+        return None
+
+
+@pytest.fixture
+def rig(
+    ros_context: Any, executor: Any, emulator: PtyServer
+) -> Iterator[tuple[ServoDriverNode, Probe, Any]]:
+    node = ServoDriverNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("port", value=emulator.path),
+            Parameter("calibration_file", value=str(CONFIG / "servos.yaml")),
+        ],
+    )
+    probe_node = Node("servo_probe", context=ros_context)
+    probe = Probe(probe_node)
+    executor.add_node(node)
+    executor.add_node(probe_node)
+    try:
+        assert spin_until(executor, probe.all_online, 5.0), (
+            "servo/states never showed 4 online servos"
+        )
+        yield node, probe, executor
+    finally:
+        node.release()
+        node.destroy_node()
+        probe_node.destroy_node()
+
+
+def test_states_published_sorted_and_calibrated(rig: Any) -> None:
+    _node, probe, executor = rig
+    n0 = len(probe.states)
+    t0 = time.monotonic()
+    spin_until(executor, lambda: False, 1.0)
+    rate = (len(probe.states) - n0) / (time.monotonic() - t0)
+    assert rate > 30.0  # 50 Hz nominal, on a shared machine
+    m = probe.latest()
+    assert [s.id for s in m.servos] == [1, 2, 3, 4]
+    assert [s.name for s in m.servos] == ["screw", "pawl", "righting", "steering"]
+    assert math.isnan(m.servos[0].position)  # screw: wheel mode
+    assert m.servos[1].position == pytest.approx(0.0, abs=0.01)
+    assert spin_until(
+        executor, lambda: all(math.isfinite(s.voltage) for s in probe.latest().servos), 3.0
+    )
+    assert m.header.frame_id == "servo_bus"
+
+
+def test_command_moves_the_servo_and_bad_commands_are_refused(rig: Any) -> None:
+    node, probe, executor = rig
+    msg = ServoCommands()
+    msg.commands = [
+        ServoCommand(
+            id=4,
+            mode=ServoCommand.MODE_JOINT,
+            goal=0.5,
+            speed=0.0,
+            torque_limit=math.nan,
+            torque_enable=True,
+        )
+    ]
+    probe.commands.publish(msg)
+    assert spin_until(executor, lambda: abs(probe.latest().servos[3].position - 0.5) < 0.02, 3.0)
+    for bad, reason in [
+        (ServoCommand(id=9, goal=0.0, torque_limit=math.nan, torque_enable=True), "not configured"),
+        (ServoCommand(id=4, goal=3.0, torque_limit=math.nan, torque_enable=True), "outside"),
+        (ServoCommand(id=4, goal=math.nan, torque_limit=math.nan, torque_enable=True), "finite"),
+    ]:
+        probe.commands.publish(ServoCommands(commands=[bad]))
+        assert spin_until(executor, lambda r=reason: r in node.last_refusal, 2.0), node.last_refusal
+    assert node.driver is not None and node.driver.counters.commands_refused == 3
+    spin_until(executor, lambda: False, 0.3)
+    assert abs(probe.latest().servos[3].position - 0.5) < 0.02
+
+
+def test_unplug_goes_error_and_stale_within_half_a_second_replug_resumes_within_2s(
+    rig: Any, emulator: PtyServer
+) -> None:
+    node, probe, executor = rig
+    spin_until(executor, lambda: probe.bus_level() is not None, 2.0)
+    emulator.disconnect()
+    t0 = time.monotonic()
+    ok = spin_until(
+        executor,
+        lambda: probe.bus_level() == 2 and not any(s.online for s in probe.latest().servos),
+        0.5,
+    )
+    assert ok, f"after {time.monotonic() - t0:.2f} s: level {probe.bus_level()}"
+    assert all(math.isnan(s.position) for s in probe.latest().servos)
+    spin_until(executor, lambda: False, 0.7)  # stay unplugged a while (backoff grows)
+    emulator.reconnect()
+    t1 = time.monotonic()
+    assert spin_until(executor, probe.all_online, 2.0), "not back within 2 s of the replug"
+    assert spin_until(executor, lambda: probe.bus_level() == 0, 2.0 - (time.monotonic() - t1) + 1.0)
+    assert node.driver is not None and node.driver.counters.reconnects >= 1
+
+
+def test_services(rig: Any, ros_context: Any) -> None:
+    _node, probe, executor = rig
+    client_node = Node("servo_client", context=ros_context)
+    executor.add_node(client_node)
+    try:
+        torque = client_node.create_client(SetServoTorque, "servo/set_torque")
+        clear = client_node.create_client(ClearServoErrors, "servo/clear_errors")
+        assert spin_until(
+            executor, lambda: torque.service_is_ready() and clear.service_is_ready(), 3.0
+        )
+        fut = torque.call_async(SetServoTorque.Request(ids=[2, 3], enable=True))
+        assert spin_until(executor, fut.done, 3.0)
+        assert fut.result().error_code == ErrorCode.NONE
+        assert spin_until(executor, lambda: probe.latest().servos[1].torque_enabled, 1.0)
+        fut = torque.call_async(SetServoTorque.Request(ids=[42], enable=True))
+        assert spin_until(executor, fut.done, 3.0)
+        assert (
+            fut.result().error_code == ErrorCode.INVALID_ARGUMENT and "42" in fut.result().error_msg
+        )
+        fut = clear.call_async(ClearServoErrors.Request(ids=[]))
+        assert spin_until(executor, fut.done, 3.0)
+        assert fut.result().error_code == ErrorCode.NONE
+    finally:
+        client_node.destroy_node()
+
+
+def test_lifecycle_cycle_releases_and_reopens_the_port(rig: Any) -> None:
+    node, probe, executor = rig
+    node.trigger_deactivate()
+    node.trigger_cleanup()
+    assert node.driver is None
+    node.trigger_configure()
+    node.trigger_activate()
+    n = len(probe.states)
+    assert spin_until(executor, lambda: len(probe.states) > n + 5 and probe.all_online(), 3.0)
+
+
+def test_yaml_keys_are_declared_parameters() -> None:
+    doc = yaml.safe_load((CONFIG / "servo_driver.yaml").read_text())
+    assert list(doc) == ["servo_driver"]
+    params = doc["servo_driver"]["ros__parameters"]
+    assert set(params) == set(PARAMETERS)
+    for key, value in params.items():
+        default = PARAMETERS[key][0]
+        assert type(value) is type(default), key
