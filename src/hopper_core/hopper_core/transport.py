@@ -16,6 +16,8 @@ Two adapter quirks are options rather than code forks:
 from __future__ import annotations
 
 import contextlib
+import os
+import select
 from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
 
@@ -121,6 +123,7 @@ class SerialTransport(TransportBase):
         self.rts_tx_level = rts_tx_level
         self.echo_timeout_s = echo_timeout_s
         self._port: Any = None
+        self._fd: int | None = None
         self.bytes_written = 0
         self.bytes_read = 0
 
@@ -150,8 +153,10 @@ class SerialTransport(TransportBase):
         except (serial.SerialException, OSError, ValueError) as e:
             raise TransportError(f"cannot open {self.url!r}: {e}") from e
         self._port = port
+        self._fd = _posix_fd(port)
 
     def close(self) -> None:
+        self._fd = None
         port, self._port = self._port, None
         if port is not None:
             with contextlib.suppress(Exception):
@@ -185,34 +190,41 @@ class SerialTransport(TransportBase):
 
     def read(self, max_bytes: int, timeout_s: float) -> bytes:
         port = self._require()
-        deadline = self._clock.monotonic() + max(0.0, timeout_s)
+        fd = self._fd
         try:
-            while True:
-                waiting = port.in_waiting
-                if waiting:
-                    data = bytes(port.read(min(waiting, max_bytes)))
-                    self.bytes_read += len(data)
-                    return data
+            if fd is not None:
+                # POSIX port: select + os.read, no per-call termios reconfiguration
+                ready, _, _ = select.select([fd], [], [], max(0.0, timeout_s))
+                if not ready:
+                    return b""
+                data = os.read(fd, max_bytes)
+                if not data:
+                    raise TransportError(f"{self.url!r}: device disconnected (EOF)")
+                self.bytes_read += len(data)
+                return data
+            deadline = self._clock.monotonic() + max(0.0, timeout_s)
+            waiting = port.in_waiting
+            if not waiting:
                 remaining = deadline - self._clock.monotonic()
                 if remaining <= 0.0:
                     return b""
-                # One blocking read of a byte bounded by the remaining time, then drain.
                 port.timeout = remaining
                 first = bytes(port.read(1))
                 port.timeout = 0.0
                 if not first:
                     return b""  # pyserial waited out the remaining time
-                if first:
-                    more = port.in_waiting
-                    rest = (
-                        bytes(port.read(min(more, max_bytes - 1)))
-                        if more and max_bytes > 1
-                        else b""
-                    )
-                    self.bytes_read += 1 + len(rest)
-                    return first + rest
-        except (serial.SerialException, OSError, TypeError) as e:
-            # TypeError: pyserial on a vanished pty occasionally fails inside select().
+                more = port.in_waiting if max_bytes > 1 else 0
+                rest = bytes(port.read(min(more, max_bytes - 1))) if more else b""
+                self.bytes_read += 1 + len(rest)
+                return first + rest
+            data = bytes(port.read(min(waiting, max_bytes)))
+            self.bytes_read += len(data)
+            return data
+        except TransportError:
+            self.close()
+            raise
+        except (serial.SerialException, OSError, TypeError, ValueError) as e:
+            # TypeError/ValueError: pyserial/select on a vanished pty
             self.close()
             raise TransportError(f"read from {self.url!r} failed: {e}") from e
 
@@ -228,3 +240,14 @@ class SerialTransport(TransportBase):
 def open_transport(url: str, baudrate: int, clock: Clock, **options: Any) -> SerialTransport:
     """Build (not open) a :class:`SerialTransport`; for configuration-driven callers."""
     return SerialTransport(url, baudrate, clock, **options)
+
+
+def _posix_fd(port: Any) -> int | None:
+    """The file descriptor of a POSIX serial port (device, pty), None for URL handlers."""
+    if not isinstance(port, serial.Serial) or os.name != "posix":
+        return None
+    try:
+        fd = port.fileno()
+    except (AttributeError, serial.SerialException, OSError):
+        return None
+    return fd if isinstance(fd, int) else None

@@ -1,0 +1,29 @@
+"""The charge / lock / release / jump cycle as a strict state machine (no ROS, no clock).
+
+Phases, topologies and error codes mirror hopper_msgs (HopperState.PHASE_*, TOPOLOGY_*,
+ErrorCode); a test keeps the numbers equal.
+"""
+
+from hopper_core.cycle.machine import (
+    PHASE_TOPOLOGY,
+    TRANSITIONS,
+    CycleInputs,
+    CycleMachine,
+    ErrorCode,
+    Event,
+    Phase,
+    Topology,
+    TransitionRefusedError,
+)
+
+__all__ = [
+    "PHASE_TOPOLOGY",
+    "TRANSITIONS",
+    "CycleInputs",
+    "CycleMachine",
+    "ErrorCode",
+    "Event",
+    "Phase",
+    "Topology",
+    "TransitionRefusedError",
+]
