@@ -30,9 +30,18 @@ STATUS_BYTES = 12  # FF FF id 08 err + 6 params + chk
 
 def bench(baud: int, seconds: float) -> dict[str, float]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hopper_core.cli.emulate", "servo-bus", "--ids",
-         ",".join(map(str, IDS)), "--baud", str(baud)],
-        stdout=subprocess.PIPE, text=True,
+        [
+            sys.executable,
+            "-m",
+            "hopper_core.cli.emulate",
+            "servo-bus",
+            "--ids",
+            ",".join(map(str, IDS)),
+            "--baud",
+            str(baud),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
     )
     try:
         assert proc.stdout is not None
@@ -86,8 +95,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=2.0)
     args = ap.parse_args()
-    print("servo bus benchmark: 4 servos, READ 36/6, return delay 20 us, real pty, emulator process")
-    print(f"{'baud':>9} {'reads/s':>9} {'bound/s':>9} {'ratio':>6} {'CPU us/tx':>10} {'cycles/s':>9}")
+    print(
+        "servo bus benchmark: 4 servos, READ 36/6, return delay 20 us, real pty, emulator process"
+    )
+    print(
+        f"{'baud':>9} {'reads/s':>9} {'bound/s':>9} {'ratio':>6} {'CPU us/tx':>10} {'cycles/s':>9}"
+    )
     ok = True
     for baud in (1_000_000, 115_200):
         r = bench(baud, args.seconds)
