@@ -13,6 +13,8 @@ NODE_CLASSES: dict[str, str] = {
     "sim_node": "hopper_sim.sim_node:SimNode",
     "monitor": "hopper_control.monitor:MonitorNode",
     "power_monitor": "hopper_control.power_monitor:PowerMonitorNode",
+    "servo_driver": "hopper_control.servo_driver:ServoDriverNode",
+    "board_link": "hopper_control.board_link:BoardLinkNode",
     "topic_tool": "hopper_bringup.topic_tool:TopicToolNode",
 }
 

@@ -70,10 +70,14 @@ def test_yaml_keys_are_declared_parameters(
         undeclared = [k for k in params if k not in BUILTIN and not node.has_parameter(k)]
         assert not undeclared, f"{file_name}: {node_name} does not declare {undeclared}"
         for key, value in params.items():
+            if key in SAFE_OVERRIDES:
+                continue  # declared (checked above), deliberately overridden for the test
             got = node.get_parameter(key).value
             if isinstance(value, float):
                 assert got == pytest.approx(value)
+            elif isinstance(value, list):
+                assert list(got) == value, f"{key}: {got!r} != {value!r}"
             else:
-                assert got == value or list(got) == value, f"{key}: {got!r} != {value!r}"
+                assert got == value, f"{key}: {got!r} != {value!r}"
     finally:
         node.destroy_node()

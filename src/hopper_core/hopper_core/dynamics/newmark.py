@@ -43,7 +43,7 @@ class IntegratorOptions:
     """Step size (s), iteration tolerance (relative on q̈), event tolerance (s), limits."""
 
     step_s: float = 2.5e-4
-    flight_step_s: float = 2e-3
+    flight_step_s: float = 1e-3
     iteration_tol: float = 1e-12
     max_iterations: int = 40
     event_tol_s: float = 1e-11

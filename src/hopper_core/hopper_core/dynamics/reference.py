@@ -57,7 +57,7 @@ def reference_takeoff(
         kinds = list(event_values(dyn, rec))
 
         def make(kind: str, mode: ContactMode = mode) -> Callable[[float, FloatArray], float]:
-            def g(t: float, x: FloatArray) -> float:
+            def g(t: float, x: FloatArray, *_: object) -> float:
                 return event_values(dyn, _record(dyn, t, x, mode))[kind]
 
             g.terminal = True  # type: ignore[attr-defined]
