@@ -42,8 +42,19 @@ class Profile:
         for path in self.parameter_files:
             data = load_parameter_file(path)
             section = data.get(node_name) or data.get("/" + node_name) or {}
-            merged.update(section.get("ros__parameters", {}))
+            merged.update(flatten_parameters(section.get("ros__parameters", {})))
         return merged
+
+
+def flatten_parameters(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested YAML mappings as ROS 2 dotted parameter names (``battery.cells``)."""
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(flatten_parameters(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def share_dir() -> Path:

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
 from _dynamics_helpers import paper_hop, params
+
 from hopper_core.dynamics import IntegratorOptions, ballistic, simulate_hop
 from hopper_core.dynamics.hop import build_dynamics, initial_record
 from hopper_core.dynamics.model import ContactMode
@@ -99,8 +99,9 @@ def test_second_order_convergence() -> None:
 def test_agrees_with_scipy_on_takeoff_velocity() -> None:
     p = params()
     dyn = build_dynamics(p, 1.0, 9.81, 1.1, 0.7)
-    ref = reference_takeoff(dyn, initial_record(dyn, p, 1.0), method="DOP853", rtol=1e-11,
-                            atol=1e-13)
+    ref = reference_takeoff(
+        dyn, initial_record(dyn, p, 1.0), method="DOP853", rtol=1e-11, atol=1e-13
+    )
     assert [k for _, k in ref.events] == ["tilt", "slip", "liftoff"]
     v_ref = dyn.linkage.com_jacobian(ref.liftoff.q) @ ref.liftoff.v
     ours = simulate_hop(p, flight=False, options=IntegratorOptions(step_s=1.25e-4))
@@ -143,7 +144,7 @@ def test_moon_ballistic_scaling() -> None:
     assert rng == pytest.approx(r.range_m * 9.81 / 1.62, rel=1e-12)
     assert apex == pytest.approx(r.apex_m * 9.81 / 1.62, rel=1e-12)
     # The paper's ideal 1 m / 0.3 m jump scales to 6.06 m / 1.82 m.
-    assert 1.0 * 9.81 / 1.62 == pytest.approx(6.06, abs=0.01)
+    assert pytest.approx(6.06, abs=0.01) == 1.0 * 9.81 / 1.62
     moon = simulate_hop(params(), gravity=1.62, flight=False)
     assert moon.range_m > rng * 0.75 and moon.apex_m > apex  # weaker gravity loss at takeoff
 

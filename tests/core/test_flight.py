@@ -2,8 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from _dynamics_helpers import paper_hop
+
 from hopper_core.dynamics import ballistic
 
 
@@ -14,8 +14,10 @@ def test_flight_com_follows_the_closed_form_ballistic() -> None:
     t = land.flight_t - land.flight_t[0]
     com = land.flight_com
     v0 = np.array(
-        [r.takeoff_speed_mps * np.cos(r.takeoff_angle_rad),
-         r.takeoff_speed_mps * np.sin(r.takeoff_angle_rad)]
+        [
+            r.takeoff_speed_mps * np.cos(r.takeoff_angle_rad),
+            r.takeoff_speed_mps * np.sin(r.takeoff_angle_rad),
+        ]
     )
     exact = com[0] + np.outer(t, v0) + np.outer(0.5 * t * t, [0.0, -r.gravity_mps2])
     assert np.max(np.abs(com - exact)) < 1e-6

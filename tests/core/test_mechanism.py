@@ -2,8 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from _dynamics_helpers import params
+
 from hopper_core.mechanism import (
     NQ,
     PHASES,

@@ -10,8 +10,17 @@ from hopper_core.cli.model import main
 from hopper_core.params import default_params_path
 
 KEYS = {
-    "takeoff_speed_mps", "takeoff_angle_deg", "takeoff_duration_s", "range_m", "apex_m",
-    "slide_m", "s1_initial_m", "peak_fn_n", "peak_ft_n", "spring_energy_j", "landed_upright",
+    "takeoff_speed_mps",
+    "takeoff_angle_deg",
+    "takeoff_duration_s",
+    "range_m",
+    "apex_m",
+    "slide_m",
+    "s1_initial_m",
+    "peak_fn_n",
+    "peak_ft_n",
+    "spring_energy_j",
+    "landed_upright",
     "constraint_residual_max",
 }
 
@@ -19,7 +28,7 @@ KEYS = {
 def test_takeoff_json_reports_the_paper_jump(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["takeoff", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert KEYS <= set(out)
+    assert set(out) >= KEYS
     assert 0.9 <= out["range_m"] <= 1.1 and 0.27 <= out["apex_m"] <= 0.33
     assert 1e-3 <= out["slide_m"] <= 4e-3
 
@@ -64,7 +73,9 @@ def test_sweep_runs_a_grid_on_a_given_executor(capsys: pytest.CaptureFixture[str
         rows = sweep(load_params(), grid(mu_s=[1.1, 1.3], mu_d=[0.7]), executor=ex, progress=False)
     assert [r["mu_s"] for r in rows] == [1.1, 1.3]
     assert rows[1]["slide_m"] < rows[0]["slide_m"]
-    assert main(["sweep", "--axis", "charge=0.9,1.0", "--no-progress", "--json",
-                 "--workers", "1"]) == 0
+    assert (
+        main(["sweep", "--axis", "charge=0.9,1.0", "--no-progress", "--json", "--workers", "1"])
+        == 0
+    )
     out = json.loads(capsys.readouterr().out)
     assert out[0]["range_m"] < out[1]["range_m"]

@@ -23,8 +23,11 @@ def test_packaged_file_is_complete_and_sums_to_prototype_mass() -> None:
     p = load_params()
     assert p.total_mass_kg == pytest.approx(1.3, abs=1e-6)
     assert set(p.source) == {s.key for s in SPEC}
-    assert all(note.split(":")[0] in {"reconstructed", "fitted", "fitted (kinematics)", "paper",
-                                      "assembly branch"} for note in p.source.values())
+    assert all(
+        note.split(":")[0]
+        in {"reconstructed", "fitted", "fitted (kinematics)", "paper", "assembly branch"}
+        for note in p.source.values()
+    )
 
 
 def test_missing_key_names_key_and_unit(tmp_path: Path) -> None:
@@ -52,18 +55,20 @@ def test_bad_values_are_refused(tmp_path: Path, value: object) -> None:
 def test_unknown_key_and_missing_source_are_refused(tmp_path: Path) -> None:
     tree = _tree()
     tree["parameters"]["spring"]["colour"] = {"value": 1, "unit": "1", "source": "x"}
-    with pytest.raises(ConfigError, match="unknown parameter key 'spring.colour'"):
+    with pytest.raises(ConfigError, match=r"unknown parameter key 'spring\.colour'"):
         load_params(_write(tmp_path, tree))
     tree = _tree()
     del tree["parameters"]["foot"]["mass"]["source"]
-    with pytest.raises(ConfigError, match="'foot.mass'.*no 'source'"):
+    with pytest.raises(ConfigError, match=r"'foot\.mass'.*no 'source'"):
         load_params(_write(tmp_path, tree))
 
 
 def test_angles_are_converted_to_radians() -> None:
     p = load_params()
     tree = _tree()["parameters"]
-    assert p.lock_rad == pytest.approx(tree["pawl"]["lock_angle"]["value"] * 3.141592653589793 / 180)
+    assert p.lock_rad == pytest.approx(
+        tree["pawl"]["lock_angle"]["value"] * 3.141592653589793 / 180
+    )
 
 
 def test_charge_maps_onto_bar5_length() -> None:

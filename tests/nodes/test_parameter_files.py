@@ -15,24 +15,13 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from hopper_bringup.nodes import NODE_CLASSES, node_class
-from hopper_bringup.profile import load_parameter_file
+from hopper_bringup.profile import flatten_parameters, load_parameter_file
 
 CONFIG = Path(__file__).resolve().parents[2] / "hopper_bringup" / "config"
 # Keys a node does not declare but rclpy does for every node.
 BUILTIN = {"use_sim_time", "start_type_description_service"}
 # Construction must not touch hardware: lifecycle nodes are built unconfigured.
 SAFE_OVERRIDES = {"autostart": False}
-
-
-def flatten(params: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in params.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
 
 
 def sections() -> list[tuple[str, str, dict[str, Any]]]:
@@ -44,7 +33,7 @@ def sections() -> list[tuple[str, str, dict[str, Any]]]:
         ):
             continue  # not a ROS parameter file (e.g. a calibration table read by a node)
         for node_name, section in data.items():
-            found.append((path.name, node_name, flatten(section["ros__parameters"])))
+            found.append((path.name, node_name, flatten_parameters(section["ros__parameters"])))
     return found
 
 

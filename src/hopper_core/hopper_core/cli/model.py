@@ -15,6 +15,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from hopper_core.dynamics import plan_charge, resolve_gravity, simulate_hop
+from hopper_core.dynamics.plots import write_all
+from hopper_core.dynamics.sweep import friction_grid, grid, sweep
 from hopper_core.errors import HopperError
 from hopper_core.params import HopperParams, load_params
 
@@ -26,7 +29,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--params", type=Path, default=None, help="parameter YAML (default: packaged)")
+        p.add_argument(
+            "--params", type=Path, default=None, help="parameter YAML (default: packaged)"
+        )
         p.add_argument("--gravity", default="earth", help="earth, moon, mars or m/s^2")
         p.add_argument("--mu-s", type=float, default=1.1, help="static friction coefficient")
         p.add_argument("--mu-d", type=float, default=0.7, help="dynamic friction coefficient")
@@ -81,7 +86,6 @@ def _print_report(report: dict[str, Any], as_json: bool) -> None:
 
 
 def _takeoff(args: argparse.Namespace, params: HopperParams, gravity: float) -> int:
-    from hopper_core.dynamics import simulate_hop
 
     res = simulate_hop(params, args.charge, gravity, args.mu_s, args.mu_d)
     _print_report(res.report(), args.json)
@@ -99,7 +103,6 @@ def _parse_axes(items: Sequence[str]) -> dict[str, list[float]]:
 
 
 def _sweep(args: argparse.Namespace, params: HopperParams, gravity: float) -> int:
-    from hopper_core.dynamics.sweep import friction_grid, grid, sweep
 
     axes = _parse_axes(args.axis)
     if axes:
@@ -119,12 +122,15 @@ def _sweep(args: argparse.Namespace, params: HopperParams, gravity: float) -> in
     keys = [k for k in rows[0] if k not in ("gravity", "error")] if rows else []
     print("  ".join(f"{k:>12}" for k in keys))
     for r in rows:
-        print("  ".join(f"{r[k]:>12.5g}" if isinstance(r[k], float) else f"{r[k]!s:>12}" for k in keys))
+        print(
+            "  ".join(
+                f"{r[k]:>12.5g}" if isinstance(r[k], float) else f"{r[k]!s:>12}" for k in keys
+            )
+        )
     return 0
 
 
 def _plan(args: argparse.Namespace, params: HopperParams, gravity: float) -> int:
-    from hopper_core.dynamics import plan_charge
 
     charge, res = plan_charge(params, args.range_m, gravity, args.mu_s, args.mu_d)
     report: dict[str, Any] = {"charge": charge, "requested_range_m": args.range_m}
@@ -134,9 +140,6 @@ def _plan(args: argparse.Namespace, params: HopperParams, gravity: float) -> int
 
 
 def _plots(args: argparse.Namespace, params: HopperParams, gravity: float) -> int:
-    from hopper_core.dynamics import simulate_hop
-    from hopper_core.dynamics.plots import write_all
-    from hopper_core.dynamics.sweep import friction_grid, grid, sweep
 
     res = simulate_hop(params, 1.0, gravity, args.mu_s, args.mu_d)
     points = friction_grid([0.6, 0.8, 1.0, 1.1, 1.3], 6)
@@ -158,8 +161,6 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``hopper-model``; returns the process exit code."""
     args = _parser().parse_args(argv)
     try:
-        from hopper_core.dynamics import resolve_gravity
-
         params = load_params(args.params)
         gravity = resolve_gravity(args.gravity)
         handler = {"takeoff": _takeoff, "plots": _plots, "sweep": _sweep, "plan": _plan}

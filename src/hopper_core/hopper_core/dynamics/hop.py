@@ -27,8 +27,8 @@ from hopper_core.errors import ConfigError, DynamicsError
 from hopper_core.mechanism.linkage import (
     FLAT_FOOT_ANGLE,
     NQ,
-    ROW_TOE,
     ROW_TIP,
+    ROW_TOE,
     Linkage,
     locked_pose,
 )
@@ -259,7 +259,7 @@ def _series(dyn: HopperDynamics, traj: Trajectory) -> TakeoffSeries:
     )
 
 
-def simulate_takeoff(
+def simulate_takeoff(  # noqa: PLR0917
     params: HopperParams,
     charge: float = 1.0,
     gravity: float = 9.81,
@@ -284,13 +284,34 @@ def _flight_and_landing(
 ) -> tuple[LandingState, float]:
     link = dyn.linkage
     traj = Trajectory()
-    flight_start = StepRecord(liftoff.t, liftoff.q, liftoff.v, liftoff.a, liftoff.forces,
-                              ContactMode(airborne=True))
+    flight_start = StepRecord(
+        liftoff.t, liftoff.q, liftoff.v, liftoff.a, liftoff.forces, ContactMode(airborne=True)
+    )
     if not flight_start.mode.airborne:
         raise DynamicsError("liftoff record is not airborne")
+    # In flight the COM is exactly ballistic; the integrator's O(h²) error in the COM is
+    # removed by translating the whole mechanism (H) onto the closed form, an exact invariant
+    # projection that leaves every constraint untouched.
+    c0 = link.com(liftoff.q)
+    v0 = link.com_jacobian(liftoff.q) @ liftoff.v
+    g_vec = np.array([0.0, -dyn.gravity])
+
+    def on_ballistic(rec: StepRecord) -> StepRecord:
+        dt = rec.t - liftoff.t
+        q = rec.q.copy()
+        v = rec.v.copy()
+        q[IX_X : IX_Z + 1] += c0 + v0 * dt + 0.5 * g_vec * dt * dt - link.com(q)
+        v[IX_X : IX_Z + 1] += v0 + g_vec * dt - link.com_jacobian(q) @ v
+        return StepRecord(rec.t, q, v, rec.a, rec.forces, rec.mode)
+
     end, kind, traj = run_phase(
-        dyn, flight_start, opts, lambda k: k == "touchdown", t_max_s=liftoff.t + 60.0,
+        dyn,
+        flight_start,
+        opts,
+        lambda k: k == "touchdown",
+        t_max_s=liftoff.t + 60.0,
         trajectory=traj,
+        correct=on_ballistic,
     )
     if kind != "touchdown":
         raise DynamicsError("no touchdown within 60 s of flight")
@@ -373,7 +394,7 @@ def _flight_and_landing(
     return state, traj.residual_max
 
 
-def simulate_hop(
+def simulate_hop(  # noqa: PLR0917
     params: HopperParams,
     charge: float = 1.0,
     gravity: float = 9.81,
@@ -432,7 +453,7 @@ def simulate_hop(
     )
 
 
-def plan_charge(
+def plan_charge(  # noqa: PLR0917
     params: HopperParams,
     range_m: float,
     gravity: float = 9.81,

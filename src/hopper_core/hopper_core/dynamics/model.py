@@ -22,7 +22,15 @@ import numpy as np
 import numpy.typing as npt
 
 from hopper_core.errors import ConfigError, DynamicsError
-from hopper_core.mechanism.linkage import FLAT_FOOT_ANGLE, N_HOT, NQ, ROW_B, ROW_LOOP, ROW_P, Linkage
+from hopper_core.mechanism.linkage import (
+    FLAT_FOOT_ANGLE,
+    N_HOT,
+    NQ,
+    ROW_B,
+    ROW_LOOP,
+    ROW_P,
+    Linkage,
+)
 
 __all__ = [
     "ContactMode",
@@ -134,7 +142,9 @@ class HopperDynamics:
             self._rows_cache[rows] = mat
         return mat
 
-    def solve(self, q: FloatArray, v: FloatArray, mode: ContactMode) -> tuple[FloatArray, FloatArray]:
+    def solve(
+        self, q: FloatArray, v: FloatArray, mode: ContactMode
+    ) -> tuple[FloatArray, FloatArray]:
         """Accelerations q̈ (8) and ground forces [Fn, Ft, τ] (N, N, N·m) at (q, v)."""
         ang = q[:6] + self._phase
         C = self._amp * np.cos(ang)
@@ -206,7 +216,8 @@ class HopperDynamics:
                 forces[1] = -mode.sigma * self.mu_d * lam[0]
             if mode.flat:
                 forces[2] = lam[-1]
-        return sol[:NQ], forces
+        acc: FloatArray = np.asarray(sol[:NQ], dtype=np.float64)
+        return acc, forces
 
     # --- constraints and projection --------------------------------------------------------
     def constraint_matrix(self, q: FloatArray, mode: ContactMode) -> FloatArray:

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from hopper_core.errors import DivergenceError, DynamicsError
 from hopper_core.dynamics.model import FLIGHT, IX_G1, IX_X, IX_Z, ContactMode, HopperDynamics
+from hopper_core.errors import DivergenceError, DynamicsError
 from hopper_core.mechanism.linkage import FLAT_FOOT_ANGLE, NQ, ROW_TOE
 
 __all__ = [
@@ -84,7 +84,7 @@ class Trajectory:
     evaluations: int = 0
 
 
-def newmark_step(
+def newmark_step(  # noqa: PLR0917
     dyn: HopperDynamics,
     q: FloatArray,
     v: FloatArray,
@@ -198,9 +198,7 @@ def select_mode(
     raise DynamicsError(f"no consistent contact mode near {proposal.name}")
 
 
-def _transition(
-    dyn: HopperDynamics, rec: StepRecord, kind: str
-) -> tuple[ContactMode, FloatArray]:
+def _transition(dyn: HopperDynamics, rec: StepRecord, kind: str) -> tuple[ContactMode, FloatArray]:
     """The mode after event ``kind`` and the velocities after any impact."""
     mode = rec.mode
     v = rec.v
@@ -227,13 +225,14 @@ def _transition(
     raise DynamicsError(f"unknown event {kind!r}")
 
 
-def run_phase(
+def run_phase(  # noqa: PLR0917
     dyn: HopperDynamics,
     start: StepRecord,
     options: IntegratorOptions,
     stop: Callable[[str], bool],
     t_max_s: float,
     trajectory: Trajectory | None = None,
+    correct: Callable[[StepRecord], StepRecord] | None = None,
 ) -> tuple[StepRecord, str, Trajectory]:
     """Integrate from ``start`` through mode changes until ``stop(event_kind)`` is true.
 
@@ -253,12 +252,14 @@ def run_phase(
         q1, v1, a1, f1, n_eval = newmark_step(dyn, rec.q, rec.v, rec.a, h, rec.mode, options, guess)
         traj.evaluations += n_eval
         new = StepRecord(rec.t + h, q1, v1, a1, f1, rec.mode)
+        if correct is not None:
+            new = correct(new)
         g_new = event_values(dyn, new)
         crossed = [k for k, g in g_new.items() if g_prev.get(k, 0.0) > 0.0 and g < 0.0]
         if not np.all(np.isfinite(q1)) or not np.all(np.isfinite(v1)):
             raise DivergenceError(f"non-finite state at t={new.t:.6f} s")
         if crossed:
-            new, kind = _locate(dyn, rec, new, g_prev, crossed, options, traj)
+            new, kind = _locate(dyn, rec, new, g_prev, crossed, options, traj, correct)
             traj.steps.append(new)
             _update_residual(dyn, new, traj, options)
             if stop(kind):
@@ -291,7 +292,7 @@ def _update_residual(
         raise DivergenceError(f"constraint residual {r:.3e} at t={rec.t:.6f} s")
 
 
-def _locate(
+def _locate(  # noqa: PLR0917
     dyn: HopperDynamics,
     rec: StepRecord,
     new: StepRecord,
@@ -299,6 +300,7 @@ def _locate(
     crossed: list[str],
     options: IntegratorOptions,
     traj: Trajectory,
+    correct: Callable[[StepRecord], StepRecord] | None = None,
 ) -> tuple[StepRecord, str]:
     """Shorten the step until the earliest crossing is bracketed to ``event_tol_s``."""
     h_full = new.t - rec.t
@@ -317,6 +319,8 @@ def _locate(
             q1, v1, a1, f1, n_eval = newmark_step(dyn, rec.q, rec.v, rec.a, h, rec.mode, options)
             traj.evaluations += n_eval
             trial = StepRecord(rec.t + h, q1, v1, a1, f1, rec.mode)
+            if correct is not None:
+                trial = correct(trial)
             g = event_values(dyn, trial)[kind]
             if g < 0.0:
                 hi, g_hi, hi_rec = h, g, trial

@@ -10,12 +10,12 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from hopper_core.dynamics.hop import HopResult  # noqa: E402
-from hopper_core.mechanism.linkage import Linkage  # noqa: E402
-from hopper_core.params import HopperParams  # noqa: E402
+from hopper_core.dynamics.hop import HopResult
+from hopper_core.mechanism.linkage import Linkage
+from hopper_core.params import HopperParams
 
 __all__ = [
     "plot_charge_range",
@@ -46,7 +46,11 @@ def plot_stance(res: HopResult, params: HopperParams, path: Path, frames: int = 
         p = link.points(poses[i])
         shade = str(0.75 - 0.75 * n / max(frames - 1, 1))
         chains = [
-            ("H", "A", "toe"), ("A", "B", "C"), ("C", "D", "tip"), ("D", "E"), ("G", "E", "P"),
+            ("H", "A", "toe"),
+            ("A", "B", "C"),
+            ("C", "D", "tip"),
+            ("D", "E"),
+            ("G", "E", "P"),
         ]
         for chain in chains:
             xy = np.array([p[c] for c in chain])
@@ -163,7 +167,7 @@ def plot_charge_range(charges: Sequence[float], ranges: Sequence[float], path: P
     return _save(fig, path)
 
 
-def write_all(
+def write_all(  # noqa: PLR0917
     res: HopResult,
     params: HopperParams,
     slide_rows: Sequence[dict[str, Any]],

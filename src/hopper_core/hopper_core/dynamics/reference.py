@@ -40,7 +40,7 @@ def _record(dyn: HopperDynamics, t: float, x: FloatArray, mode: ContactMode) -> 
     return StepRecord(t, q, v, a, f, mode)
 
 
-def reference_takeoff(
+def reference_takeoff(  # noqa: PLR0917
     dyn: HopperDynamics,
     start: StepRecord,
     method: str = "Radau",

@@ -24,8 +24,18 @@ __all__ = ["SWEEP_KEYS", "friction_grid", "grid", "sweep", "sweep_point"]
 
 #: Hop settings a grid point may set besides parameter fields.
 SWEEP_KEYS = ("charge", "gravity", "mu_s", "mu_d")
-_OUTPUTS = ("takeoff_speed_mps", "takeoff_angle_deg", "takeoff_duration_s", "range_m", "apex_m",
-            "slide_m", "s1_initial_m", "peak_fn_n", "peak_ft_n", "spring_energy_j")
+_OUTPUTS = (
+    "takeoff_speed_mps",
+    "takeoff_angle_deg",
+    "takeoff_duration_s",
+    "range_m",
+    "apex_m",
+    "slide_m",
+    "s1_initial_m",
+    "peak_fn_n",
+    "peak_ft_n",
+    "spring_energy_j",
+)
 
 
 def grid(**axes: Iterable[float]) -> list[dict[str, float]]:
@@ -45,7 +55,9 @@ def friction_grid(mu_s_values: Sequence[float], n_mu_d: int = 8) -> list[dict[st
     return points
 
 
-def sweep_point(args: tuple[HopperParams, Mapping[str, float], IntegratorOptions]) -> dict[str, Any]:
+def sweep_point(
+    args: tuple[HopperParams, Mapping[str, float], IntegratorOptions],
+) -> dict[str, Any]:
     """Run one grid point (top level so process pools can pickle it)."""
     params, point, options = args
     names = {f.name for f in fields(params)}
@@ -76,7 +88,7 @@ def sweep_point(args: tuple[HopperParams, Mapping[str, float], IntegratorOptions
     return out
 
 
-def sweep(
+def sweep(  # noqa: PLR0917
     params: HopperParams,
     points: Sequence[Mapping[str, float]],
     executor: Executor | None = None,

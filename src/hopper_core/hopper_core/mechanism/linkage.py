@@ -30,16 +30,16 @@ from hopper_core.errors import DynamicsError
 from hopper_core.params import HopperParams
 
 __all__ = [
+    "FLAT_FOOT_ANGLE",
     "NQ",
+    "PHASES",
     "ROW_B",
-    "ROW_TOE",
     "ROW_LOOP",
     "ROW_P",
-    "FLAT_FOOT_ANGLE",
+    "ROW_TOE",
     "Linkage",
     "Phase",
     "PhaseInfo",
-    "PHASES",
     "charge_path",
     "locked_pose",
 ]
@@ -280,7 +280,12 @@ def locked_pose(params: HopperParams, l5_m: float, lock_rad: float | None = None
     link = Linkage(p, l5_m)
     lock = p.lock_rad if lock_rad is None else lock_rad
     rows = np.vstack(
-        [_selector((0, 1.0)), _selector((6, 1.0)), _selector((7, 1.0)), _selector((2, 1.0), (3, -1.0))]
+        [
+            _selector((0, 1.0)),
+            _selector((6, 1.0)),
+            _selector((7, 1.0)),
+            _selector((2, 1.0), (3, -1.0)),
+        ]
     )
     targets = np.array([FLAT_FOOT_ANGLE, 0.0, 0.0, lock])
     g1, g2, g4 = FLAT_FOOT_ANGLE, p.hint_gamma2_rad, p.hint_gamma4_rad
@@ -301,7 +306,9 @@ def charge_path(params: HopperParams, charges: FloatArray) -> list[FloatArray]:
 
 def takeoff_pose(linkage: Linkage, gamma2_rad: float, q_guess: FloatArray) -> FloatArray:
     """A pose of the 1-DOF takeoff linkage (foot flat at its current place), driven by γ2."""
-    rows = np.vstack([_selector((0, 1.0)), _selector((6, 1.0)), _selector((7, 1.0)), _selector((1, 1.0))])
+    rows = np.vstack(
+        [_selector((0, 1.0)), _selector((6, 1.0)), _selector((7, 1.0)), _selector((1, 1.0))]
+    )
     targets = np.array([FLAT_FOOT_ANGLE, q_guess[6], 0.0, gamma2_rad])
     return linkage.solve(q_guess, rows, targets)
 
@@ -314,6 +321,11 @@ def retract_pose(
         return locked_pose(params, l5_m, lock_rad)
     link = Linkage(params, l5_m)
     rows = np.vstack(
-        [_selector((0, 1.0)), _selector((6, 1.0)), _selector((7, 1.0)), _selector((2, 1.0), (3, -1.0))]
+        [
+            _selector((0, 1.0)),
+            _selector((6, 1.0)),
+            _selector((7, 1.0)),
+            _selector((2, 1.0), (3, -1.0)),
+        ]
     )
     return link.solve(q_guess, rows, np.array([FLAT_FOOT_ANGLE, q_guess[6], 0.0, lock_rad]))

@@ -33,7 +33,7 @@ class ParamSpec:
     description: str
 
 
-def _p(key: str, field: str, unit: str, lower: float, upper: float, description: str) -> ParamSpec:
+def _p(key: str, field: str, unit: str, lower: float, upper: float, description: str) -> ParamSpec:  # noqa: PLR0917
     return ParamSpec(key, field, unit, lower, upper, description)
 
 
@@ -43,7 +43,9 @@ SPEC: tuple[ParamSpec, ...] = (
     _p("foot.ankle_distance", "foot_ankle_distance_m", "m", 0.01, 1.0, "l1 = |HA|"),
     _p("foot.ankle_elevation", "foot_ankle_elevation_rad", "deg", -45, 45, "A above the sole"),
     _p("foot.gear_pivot_distance", "foot_gear_pivot_distance_m", "m", 0.0, 1.0, "|HG|"),
-    _p("foot.gear_pivot_elevation", "foot_gear_pivot_elevation_rad", "deg", -60, 60, "G above sole"),
+    _p(
+        "foot.gear_pivot_elevation", "foot_gear_pivot_elevation_rad", "deg", -60, 60, "G above sole"
+    ),
     _p("foot.mass", "m1_kg", "kg", 1e-4, 5.0, "m1"),
     _p("foot.inertia", "I1_kgm2", "kg*m^2", 1e-9, 1.0, "I1 about the COM"),
     _p("foot.com_distance", "h1_m", "m", 0.0, 1.0, "h1 from H"),
