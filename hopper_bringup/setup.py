@@ -27,6 +27,7 @@ setup(
         "console_scripts": [
             "launcher = hopper_bringup.launcher:main",
             "topic = hopper_bringup.topic_tool:main",
+            "recorder = hopper_bringup.recorder:main",
         ],
     },
 )

@@ -1,0 +1,180 @@
+"""Recorder node: writes topics to a rosbag2-compatible MCAP file (rosbag2 is not on PyPI).
+
+Messages are taken as serialized CDR straight from DDS (``raw=True``), so what is stored is
+byte for byte what crossed the wire; each channel carries the ``ros2msg`` schema built from the
+installed ``.msg`` files, so ``ros2 bag``, Foxglove and ``mcap_ros2`` read the file as they read
+a bag recorded by ``ros2 bag record -s mcap``.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import rclpy
+from ament_index_python.packages import get_package_share_directory
+from mcap.writer import CompressionType, Writer
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from hopper_bringup.msgconv import message_class
+
+PRIMITIVES = {
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+    "int32", "uint32", "int64", "uint64", "string", "wstring",
+}  # fmt: skip
+SEPARATOR = "=" * 80
+
+
+def _msg_file(type_name: str) -> Path:
+    package, _, name = type_name.partition("/msg/")
+    return Path(get_package_share_directory(package)) / "msg" / f"{name}.msg"
+
+
+def message_definition(type_name: str) -> str:
+    """The ``ros2msg`` schema text of ``pkg/msg/Type``: its .msg file, then every dependency."""
+    order: list[str] = []
+    texts: dict[str, str] = {}
+
+    def visit(full: str) -> None:
+        if full in texts:
+            return
+        text = _msg_file(full).read_text(encoding="utf-8")
+        texts[full] = text
+        package = full.split("/", maxsplit=1)[0]
+        for line in text.splitlines():
+            code = line.split("#", 1)[0].strip()
+            if not code or "=" in code.split()[0] or len(code.split()) < 2:
+                continue
+            field_type = re.sub(r"\[.*\]$", "", code.split()[0]).split("<=")[0]
+            if field_type in PRIMITIVES:
+                continue
+            if "/" in field_type:
+                dep_pkg, dep_name = field_type.split("/")[0], field_type.split("/")[-1]
+            else:
+                dep_pkg, dep_name = package, field_type
+            dep = f"{dep_pkg}/msg/{dep_name}"
+            if dep not in order:
+                order.append(dep)
+            visit(dep)
+
+    visit(type_name)
+    parts = [texts[type_name]]
+    for dep in order:
+        parts.append(f"{SEPARATOR}\nMSG: {dep.replace('/msg/', '/')}\n{texts[dep]}")
+    return "\n".join(parts)
+
+
+class McapBag:
+    """An MCAP file laid out as rosbag2 writes it: ros2 profile, ros2msg schemas, CDR messages."""
+
+    def __init__(self, stream: IO[bytes]) -> None:
+        self._writer = Writer(stream, compression=CompressionType.ZSTD)
+        self._writer.start(profile="ros2", library="hopper_bringup.recorder")
+        self._channels: dict[str, int] = {}
+        self._sequence = 0
+        self.count = 0
+
+    def add_topic(self, topic: str, type_name: str) -> None:
+        schema = self._writer.register_schema(
+            name=type_name.replace("/msg/", "/"),
+            encoding="ros2msg",
+            data=message_definition(type_name).encode("utf-8"),
+        )
+        self._channels[topic] = self._writer.register_channel(
+            topic=topic,
+            message_encoding="cdr",
+            schema_id=schema,
+            metadata={"offered_qos_profiles": ""},
+        )
+
+    def write(self, topic: str, cdr: bytes, log_time_ns: int) -> None:
+        self._writer.add_message(
+            channel_id=self._channels[topic],
+            log_time=log_time_ns,
+            publish_time=log_time_ns,
+            data=cdr,
+            sequence=self._sequence,
+        )
+        self._sequence += 1
+        self.count += 1
+
+    def close(self) -> None:
+        self._writer.finish()
+
+
+class RecorderNode(Node):
+    """Subscribes to ``topics`` (raw CDR) and writes them to ``<output_dir>/<prefix>-<time>.mcap``."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("recorder", **kwargs)
+        topics = self.declare_parameter(
+            "topics",
+            ["servo/states", "board/state"],
+            ParameterDescriptor(
+                description="topics to record (relative names resolve in the namespace)"
+            ),
+        ).value
+        types = self.declare_parameter(
+            "types",
+            ["hopper_msgs/msg/ServoStates", "hopper_msgs/msg/BoardState"],
+            ParameterDescriptor(description="message type of each entry of topics"),
+        ).value
+        output_dir = Path(
+            self.declare_parameter(
+                "output_dir", "out", ParameterDescriptor(description="directory of the MCAP files")
+            ).value
+        )
+        prefix = self.declare_parameter(
+            "prefix", "hopper", ParameterDescriptor(description="file name prefix")
+        ).value
+        if len(topics) != len(types):
+            raise ValueError(f"topics ({len(topics)}) and types ({len(types)}) differ in length")
+        output_dir.mkdir(parents=True, exist_ok=True)
+        # The file name is the one place a wall-clock date belongs: when the recording was made.
+        self.path = output_dir / f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
+        self._stream = self.path.open("wb")
+        self._bag = McapBag(self._stream)
+        for topic, type_name in zip(topics, types, strict=True):
+            resolved = self.resolve_topic_name(topic)
+            self._bag.add_topic(resolved, type_name)
+            self.create_subscription(
+                message_class(type_name),
+                topic,
+                lambda data, t=resolved: self._bag.write(
+                    t, data, self.get_clock().now().nanoseconds
+                ),
+                50,
+                raw=True,
+            )
+        self.get_logger().info(f"recording {', '.join(topics)} to {self.path}")
+
+    def close(self) -> None:
+        """Finish the file (index and summary); safe to call twice."""
+        if not self._stream.closed:
+            self._bag.close()
+            self._stream.close()
+
+    def summary(self) -> str:
+        return f"{self._bag.count} messages in {self.path}"
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = RecorderNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        print(f"[recorder] {node.summary()}", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
