@@ -15,3 +15,4 @@ servo_driver:
     reconnect_max_s: 0.5         # s
     diagnostics_period_s: 1.0    # s
     frame_id: servo_bus
+    service_timeout_s: 1.0       # s, longest wait of a service for the bus thread

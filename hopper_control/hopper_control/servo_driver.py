@@ -6,8 +6,14 @@ at 1 Hz and at once when the level changes; obeys ``servo/commands``; services
 released (torque off) in on_cleanup/on_shutdown; a lost port is reopened by the core driver
 with backoff while the node stays active.
 
-Every callback does bounded serial I/O only (each transaction has a wire-time deadline and a
-retry budget); nothing waits on another callback. One mutually exclusive callback group.
+Threading (STYLE 11): a hardware worker thread (:class:`hopper_core.drivers.worker.HardwareWorker`)
+owns the port and the core driver from on_configure to on_cleanup/on_shutdown. It opens the
+port, runs the poll loop at ``poll_rate_hz`` and the diagnostics, executes queued commands and
+publishes (rclpy publishers are thread-safe). ROS callbacks only validate/convert and enqueue:
+``servo/commands`` returns at once (refusals land in ``last_refusal`` and the log); the two
+services wait for the worker's answer on a future, at most ``service_timeout_s``, in their own
+reentrant callback group, so on the :class:`MultiThreadedExecutor` of :func:`main` they never
+hold up the node's other callbacks.
 """
 
 from __future__ import annotations
@@ -26,13 +32,14 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     ParameterType,
 )
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
 
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.servo_bus import Command, Health, ServoBusDriver, ServoReading
 from hopper_core.drivers.servo_config import BusSettings, load_calibration
+from hopper_core.drivers.worker import HardwareWorker
 from hopper_core.errors import CommandError, HopperError
 from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import ErrorCode, ServoCommands, ServoState, ServoStates
@@ -100,6 +107,12 @@ PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
         (0.1, 60.0),
     ),
     "frame_id": ("servo_bus", _T.PARAMETER_STRING, "header.frame_id of servo/states", None),
+    "service_timeout_s": (
+        1.0,
+        _T.PARAMETER_DOUBLE,
+        "longest wait of a service for the hardware thread's answer, s",
+        (0.01, 30.0),
+    ),
 }
 
 
@@ -117,17 +130,18 @@ def _descriptor(
 
 
 class ServoDriverNode(Node):
-    """Lifecycle node owning one CDS5500 bus."""
+    """Lifecycle node owning one CDS5500 bus (through its hardware worker thread)."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("servo_driver", **kwargs)
         for name, (default, ptype, text, bounds) in PARAMETERS.items():
             self.declare_parameter(name, default, _descriptor(name, ptype, text, bounds))
         self._group = MutuallyExclusiveCallbackGroup()
+        self._service_group = ReentrantCallbackGroup()  # services wait; nothing else does
         self._wall = SystemClock()
         self._driver: ServoBusDriver | None = None
+        self._worker: HardwareWorker | None = None
         self._active = False
-        self._timers: list[Any] = []
         self._last_level: int | None = None
         self.last_refusal = ""
         self._states_pub: Any = None
@@ -176,8 +190,12 @@ class ServoDriverNode(Node):
                 rts_direction=settings.rts_direction,
             )
 
-        self._driver = ServoBusDriver(
-            factory, clock, clock.sleep, settings, calibrations, log=self.get_logger().info
+        log = self.get_logger()
+        driver = ServoBusDriver(factory, clock, clock.sleep, settings, calibrations, log=log.info)
+        worker = HardwareWorker(f"{self.get_name()}-bus", clock, log=log.warning)
+        worker.every(1.0 / float(self._p("poll_rate_hz")), lambda: self._poll(driver))
+        worker.every(
+            float(self._p("diagnostics_period_s")), lambda: self._publish_diagnostics(driver)
         )
         self._states_pub = self.create_lifecycle_publisher(ServoStates, "servo/states", 10)
         self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "diagnostics", 10)
@@ -186,42 +204,48 @@ class ServoDriverNode(Node):
                 ServoCommands, "servo/commands", self._on_commands, 10, callback_group=self._group
             ),
             self.create_service(
-                SetServoTorque, "servo/set_torque", self._on_set_torque, callback_group=self._group
+                SetServoTorque,
+                "servo/set_torque",
+                self._on_set_torque,
+                callback_group=self._service_group,
             ),
             self.create_service(
                 ClearServoErrors,
                 "servo/clear_errors",
                 self._on_clear_errors,
-                callback_group=self._group,
+                callback_group=self._service_group,
             ),
         ]
-        self._driver.open()  # a missing port is not a failure: the driver keeps retrying
-        if not self._driver.connected:
-            self.get_logger().warning(f"servo bus not connected yet: {self._driver.last_error}")
+        self._driver, self._worker = driver, worker
+        self._last_level = None
+        worker.start()
+        # The port is opened on the worker thread: a missing port is not a failure (the driver
+        # keeps retrying with backoff) and bringing the servos up never blocks this callback.
+        worker.submit(lambda: self._open(driver))
         return TransitionCallbackReturn.SUCCESS
+
+    def _open(self, driver: ServoBusDriver) -> None:
+        driver.open()
+        if not driver.connected:
+            self.get_logger().warning(f"servo bus not connected yet: {driver.last_error}")
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
         self._active = True
-        period = 1.0 / float(self._p("poll_rate_hz"))
-        self._timers = [
-            self.create_timer(period, self._on_poll, callback_group=self._group),
-            self.create_timer(
-                float(self._p("diagnostics_period_s")),
-                self._publish_diagnostics,
-                callback_group=self._group,
-            ),
-        ]
         return super().on_activate(state)
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
         self._active = False
-        self._drop_timers()
-        if self._driver is not None and self._driver.connected:
+        driver, worker = self._driver, self._worker
+        if driver is not None and worker is not None and worker.alive:
+            worker.submit(lambda: self._torque_off(driver))  # queued, not waited for
+        return super().on_deactivate(state)
+
+    def _torque_off(self, driver: ServoBusDriver) -> None:
+        if driver.connected:
             try:
-                self._driver.set_torque([], False)
+                driver.set_torque([], False)
             except HopperError as e:
                 self.get_logger().warning(f"torque off on deactivate failed: {e}")
-        return super().on_deactivate(state)
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
         self.release()
@@ -231,19 +255,17 @@ class ServoDriverNode(Node):
         self.release()
         return TransitionCallbackReturn.SUCCESS
 
-    def _drop_timers(self) -> None:
-        for t in self._timers:
-            t.cancel()
-            self.destroy_timer(t)
-        self._timers = []
-
     def release(self) -> None:
-        """Stop polling, free the servos and close the port (idempotent)."""
+        """Stop the worker (torque off and port closed on its thread, then joined); idempotent."""
         self._active = False
-        self._drop_timers()
-        if self._driver is not None:
-            self._driver.close(torque_off=True)
-            self._driver = None
+        driver, worker = self._driver, self._worker
+        if worker is not None:
+            final = (lambda: driver.close(torque_off=True)) if driver is not None else None
+            if not worker.stop(final=final):
+                self.get_logger().error("servo bus thread did not stop in time")
+        elif driver is not None:
+            driver.close(torque_off=True)
+        self._driver = self._worker = None
         for e in self._entities:
             if hasattr(e, "topic_name"):
                 self.destroy_subscription(e)
@@ -259,18 +281,22 @@ class ServoDriverNode(Node):
     def driver(self) -> ServoBusDriver | None:
         return self._driver
 
-    # ----- callbacks --------------------------------------------------------------------------
-    def _on_poll(self) -> None:
-        if self._driver is None:
+    @property
+    def worker(self) -> HardwareWorker | None:
+        return self._worker
+
+    # ----- worker thread ----------------------------------------------------------------------
+    def _poll(self, driver: ServoBusDriver) -> None:
+        if not self._active:
             return
         try:
-            self._driver.step()
+            driver.step()
         except HopperError as e:  # the driver handles bus faults; this is a last guard
             self.get_logger().error(f"poll failed: {e}")
-        self._publish_states()
-        level, _ = self._driver.health()
+        self._publish_states(driver)
+        level, _ = driver.health()
         if level != self._last_level:
-            self._publish_diagnostics()
+            self._publish_diagnostics(driver)
 
     def _stamp(self, t_mono: float) -> Time:
         now_ns = self.get_clock().now().nanoseconds
@@ -279,13 +305,15 @@ class ServoDriverNode(Node):
         ns = now_ns - int((self._wall.monotonic() - t_mono) * 1e9)
         return Time(sec=max(ns, 0) // 1_000_000_000, nanosec=max(ns, 0) % 1_000_000_000)
 
-    def _publish_states(self) -> None:
-        assert self._driver is not None
+    def _publish_states(self, driver: ServoBusDriver) -> None:
+        pub = self._states_pub
+        if pub is None:
+            return
         msg = ServoStates()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = str(self._p("frame_id"))
-        msg.servos = [self._state_msg(r) for r in self._driver.states]
-        self._states_pub.publish(msg)
+        msg.servos = [self._state_msg(r) for r in driver.states]
+        pub.publish(msg)
 
     def _state_msg(self, r: ServoReading) -> ServoState:
         s = ServoState()
@@ -302,8 +330,10 @@ class ServoDriverNode(Node):
         s.slow_stamp = self._stamp(r.slow_stamp)
         return s
 
+    # ----- ROS callbacks: convert, enqueue, never touch the port ------------------------------
     def _on_commands(self, msg: ServoCommands) -> None:
-        if not self._active or self._driver is None:
+        driver, worker = self._driver, self._worker
+        if not self._active or driver is None or worker is None:
             self.get_logger().warning("servo/commands ignored: node not active")
             return
         batch = [
@@ -311,7 +341,14 @@ class ServoDriverNode(Node):
             for c in msg.commands
         ]
         try:
-            self._driver.apply(batch)
+            worker.submit(lambda: self._apply(driver, batch))
+        except CommandError as e:
+            self.last_refusal = f"not executed: {e}"
+            self.get_logger().warning(f"servo command not executed: {e}")
+
+    def _apply(self, driver: ServoBusDriver, batch: list[Command]) -> None:
+        try:
+            driver.apply(batch)
         except CommandError as e:
             self.last_refusal = f"refused: {e}"
             self.get_logger().warning(f"servo command refused: {e}")
@@ -320,22 +357,23 @@ class ServoDriverNode(Node):
             self.get_logger().warning(f"servo command not executed: {e}")
 
     def _on_set_torque(self, req: SetServoTorque.Request, res: SetServoTorque.Response) -> Any:
-        res.error_code, res.error_msg = self._service(
-            lambda d: d.set_torque(list(req.ids), bool(req.enable))
-        )
+        ids, enable = list(req.ids), bool(req.enable)
+        res.error_code, res.error_msg = self._service(lambda d: d.set_torque(ids, enable))
         return res
 
     def _on_clear_errors(
         self, req: ClearServoErrors.Request, res: ClearServoErrors.Response
     ) -> Any:
-        res.error_code, res.error_msg = self._service(lambda d: d.clear_errors(list(req.ids)))
+        ids = list(req.ids)
+        res.error_code, res.error_msg = self._service(lambda d: d.clear_errors(ids))
         return res
 
     def _service(self, call: Any) -> tuple[int, str]:
-        if not self._active or self._driver is None:
+        driver, worker = self._driver, self._worker
+        if not self._active or driver is None or worker is None:
             return ErrorCode.HARDWARE_FAULT, "servo_driver is not active"
         try:
-            call(self._driver)
+            worker.call(lambda: call(driver), float(self._p("service_timeout_s")))
         except CommandError as e:
             return ErrorCode.INVALID_ARGUMENT, str(e)
         except TimeoutError as e:
@@ -344,10 +382,10 @@ class ServoDriverNode(Node):
             return ErrorCode.HARDWARE_FAULT, str(e)
         return ErrorCode.NONE, ""
 
-    def _publish_diagnostics(self) -> None:
-        if self._driver is None or self._diag_pub is None:
+    def _publish_diagnostics(self, d: ServoBusDriver) -> None:
+        pub = self._diag_pub
+        if pub is None or not self._active:
             return
-        d = self._driver
         level, message = d.health()
         self._last_level = level
         c = d.counters
@@ -399,13 +437,15 @@ class ServoDriverNode(Node):
                 }.items()
             ]
             array.status.append(s)
-        self._diag_pub.publish(array)
+        pub.publish(array)
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = ServoDriverNode()
-    executor = SingleThreadedExecutor()
+    # Services wait (bounded) for the hardware thread in their own group; the other threads
+    # keep serving the subscription and lifecycle callbacks meanwhile.
+    executor = MultiThreadedExecutor(num_threads=3)
     executor.add_node(node)
     try:
         executor.spin()
