@@ -5,25 +5,32 @@ at 1 Hz and at once when the level changes; service ``board/set_outputs`` sets d
 and answers with the outputs the board acknowledged. The port is opened in on_configure and
 closed in on_cleanup/on_shutdown; the core driver reconnects with backoff while active.
 
-The link is serviced by a timer (non-blocking reads); the outputs service waits at most
-(retries + 1.5) x ack_timeout_s for the ACK, servicing the link meanwhile.
+Threading (STYLE 11): a hardware worker thread (:class:`hopper_core.drivers.worker.HardwareWorker`)
+owns the port and the core driver from on_configure to on_cleanup/on_shutdown: it services the
+link at ``step_rate_hz``, publishes ``board/state`` and ``diagnostics`` and executes queued
+requests. ``board/set_outputs`` runs in its own reentrant callback group: it queues the
+command, and waits on a future that the worker completes when the board's ACK arrives (or the
+retry budget runs out), at most (retries + 1.5) x ack_timeout_s + 0.1 s; with the
+:class:`MultiThreadedExecutor` of :func:`main` no other callback waits meanwhile.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import math
 from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
 
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.board_link import BoardLinkDriver, LinkSettings, LinkState
-from hopper_core.errors import CommandError, HopperError
+from hopper_core.drivers.worker import HardwareWorker
+from hopper_core.errors import CommandError, DeviceTimeoutError, HopperError
 from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import BoardState, ErrorCode
 from hopper_msgs.srv import SetBoardOutputs
@@ -77,21 +84,24 @@ def _descriptor(
 
 
 class BoardLinkNode(Node):
-    """Lifecycle node owning the hopper-link connection to the board."""
+    """Lifecycle node owning the hopper-link connection to the board (through its worker)."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("board_link", **kwargs)
         for name, (default, ptype, text, bounds) in PARAMETERS.items():
             self.declare_parameter(name, default, _descriptor(name, ptype, text, bounds))
         self._group = MutuallyExclusiveCallbackGroup()
+        self._service_group = ReentrantCallbackGroup()
         self._wall = SystemClock()
         self._driver: BoardLinkDriver | None = None
+        self._worker: HardwareWorker | None = None
         self._active = False
-        self._timers: list[Any] = []
         self._last_level: int | None = None
         self._state_pub: Any = None
         self._diag_pub: Any = None
         self._service: Any = None
+        # seq of a SET_OUTPUTS -> the future its service call waits on (worker thread only)
+        self._awaiting_ack: dict[int, concurrent.futures.Future[int]] = {}
         if self.get_parameter("autostart").value:
             self._autostart = self.create_timer(0.0, self._on_autostart, callback_group=self._group)
 
@@ -107,6 +117,10 @@ class BoardLinkNode(Node):
     @property
     def driver(self) -> BoardLinkDriver | None:
         return self._driver
+
+    @property
+    def worker(self) -> HardwareWorker | None:
+        return self._worker
 
     # ----- lifecycle ------------------------------------------------------------------------
     def on_configure(self, state: State) -> TransitionCallbackReturn:
@@ -130,39 +144,35 @@ class BoardLinkNode(Node):
         def factory() -> SerialTransport:
             return SerialTransport(settings.port, settings.baud, clock)
 
-        self._driver = BoardLinkDriver(
-            factory, clock, clock.sleep, settings, log=self.get_logger().info
+        log = self.get_logger()
+        driver = BoardLinkDriver(factory, clock, clock.sleep, settings, log=log.info)
+        worker = HardwareWorker(f"{self.get_name()}-link", clock, log=log.warning)
+        worker.every(1.0 / float(self._p("step_rate_hz")), lambda: self._step(driver))
+        worker.every(1.0 / float(self._p("publish_rate_hz")), lambda: self._publish_state(driver))
+        worker.every(
+            float(self._p("diagnostics_period_s")), lambda: self._publish_diagnostics(driver)
         )
         self._state_pub = self.create_lifecycle_publisher(BoardState, "board/state", 10)
         self._diag_pub = self.create_lifecycle_publisher(DiagnosticArray, "diagnostics", 10)
         self._service = self.create_service(
-            SetBoardOutputs, "board/set_outputs", self._on_set_outputs, callback_group=self._group
+            SetBoardOutputs,
+            "board/set_outputs",
+            self._on_set_outputs,
+            callback_group=self._service_group,
         )
-        self._driver.open()
+        self._driver, self._worker = driver, worker
+        self._last_level = None
+        self._awaiting_ack = {}
+        worker.start()
+        worker.submit(driver.open)  # the port is opened on the worker thread
         return TransitionCallbackReturn.SUCCESS
 
     def on_activate(self, state: State) -> TransitionCallbackReturn:
         self._active = True
-        self._timers = [
-            self.create_timer(
-                1.0 / float(self._p("step_rate_hz")), self._on_step, callback_group=self._group
-            ),
-            self.create_timer(
-                1.0 / float(self._p("publish_rate_hz")),
-                self._publish_state,
-                callback_group=self._group,
-            ),
-            self.create_timer(
-                float(self._p("diagnostics_period_s")),
-                self._publish_diagnostics,
-                callback_group=self._group,
-            ),
-        ]
         return super().on_activate(state)
 
     def on_deactivate(self, state: State) -> TransitionCallbackReturn:
         self._active = False
-        self._drop_timers()
         return super().on_deactivate(state)
 
     def on_cleanup(self, state: State) -> TransitionCallbackReturn:
@@ -173,19 +183,19 @@ class BoardLinkNode(Node):
         self.release()
         return TransitionCallbackReturn.SUCCESS
 
-    def _drop_timers(self) -> None:
-        for t in self._timers:
-            t.cancel()
-            self.destroy_timer(t)
-        self._timers = []
-
     def release(self) -> None:
-        """Stop servicing the link and close the port (idempotent)."""
+        """Stop the worker (port closed on its thread, then joined); idempotent."""
         self._active = False
-        self._drop_timers()
-        if self._driver is not None:
-            self._driver.close()
-            self._driver = None
+        driver, worker = self._driver, self._worker
+        if worker is not None:
+            if not worker.stop(final=driver.close if driver is not None else None):
+                self.get_logger().error("board link thread did not stop in time")
+        elif driver is not None:
+            driver.close()
+        for fut in self._awaiting_ack.values():
+            fut.cancel()
+        self._awaiting_ack = {}
+        self._driver = self._worker = None
         if self._service is not None:
             self.destroy_service(self._service)
             self._service = None
@@ -194,31 +204,44 @@ class BoardLinkNode(Node):
                 self.destroy_lifecycle_publisher(pub)
         self._state_pub = self._diag_pub = None
 
-    # ----- callbacks --------------------------------------------------------------------------
-    def _health(self) -> tuple[int, str]:
-        assert self._driver is not None
-        d = self._driver
+    # ----- worker thread ----------------------------------------------------------------------
+    def _health(self, d: BoardLinkDriver) -> tuple[int, str]:
         if d.state is LinkState.DISCONNECTED:
             return 2, f"board port disconnected: {d.last_error or 'not open'}"
         if d.state is LinkState.HANDSHAKE:
             return 2, "board not answering (handshake)"
         return 0, f"link up ({d.reading().firmware_version})"
 
-    def _on_step(self) -> None:
-        if self._driver is None:
-            return
+    def _step(self, driver: BoardLinkDriver) -> None:
         try:
-            self._driver.step()
+            driver.step()
         except HopperError as e:
             self.get_logger().error(f"link step failed: {e}")
-        if self._health()[0] != self._last_level:
-            self._publish_diagnostics()
+        for seq, fut in list(self._awaiting_ack.items()):
+            done, outputs, error = driver.outputs_outcome(seq)
+            if not done:
+                continue
+            del self._awaiting_ack[seq]
+            if error is not None:
+                fut.set_exception(error)
+            else:
+                fut.set_result(int(outputs or 0))
+        if self._active and self._health(driver)[0] != self._last_level:
+            self._publish_diagnostics(driver)
 
-    def _publish_state(self) -> None:
-        if self._driver is None or self._state_pub is None:
+    def _submit_outputs(
+        self, driver: BoardLinkDriver, mask: int, values: int
+    ) -> concurrent.futures.Future[int]:
+        fut: concurrent.futures.Future[int] = concurrent.futures.Future()
+        self._awaiting_ack[driver.submit_outputs(mask, values)] = fut
+        return fut
+
+    def _publish_state(self, driver: BoardLinkDriver) -> None:
+        pub = self._state_pub
+        if pub is None or not self._active:
             return
-        r = self._driver.reading()
-        c = self._driver.counters
+        r = driver.reading()
+        c = driver.counters
         msg = BoardState()
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = str(self._p("frame_id"))
@@ -239,14 +262,24 @@ class BoardLinkNode(Node):
         msg.retries = c.retries & 0xFFFFFFFF
         msg.reconnects = c.reconnects & 0xFFFFFFFF
         msg.round_trip_time = float(r.round_trip_time)
-        self._state_pub.publish(msg)
+        pub.publish(msg)
 
+    # ----- ROS callback: enqueue and wait (bounded) in its own group ---------------------------
     def _on_set_outputs(self, req: SetBoardOutputs.Request, res: SetBoardOutputs.Response) -> Any:
-        if not self._active or self._driver is None:
+        driver, worker = self._driver, self._worker
+        if not self._active or driver is None or worker is None:
             res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, "board_link is not active"
             return res
+        mask, values = int(req.mask), int(req.values)
+        limit = (driver.settings.retries + 1.5) * driver.settings.ack_timeout_s + 0.1
         try:
-            res.digital_outputs = self._driver.set_outputs(int(req.mask), int(req.values))
+            ack = worker.call(lambda: self._submit_outputs(driver, mask, values), limit)
+            try:
+                res.digital_outputs = ack.result(timeout=limit)
+            except concurrent.futures.TimeoutError:
+                raise DeviceTimeoutError(
+                    f"board did not acknowledge outputs within {limit:.2f} s"
+                ) from None
             res.error_code = ErrorCode.NONE
         except CommandError as e:
             res.error_code, res.error_msg = ErrorCode.INVALID_ARGUMENT, str(e)
@@ -254,27 +287,30 @@ class BoardLinkNode(Node):
             res.error_code, res.error_msg = ErrorCode.TIMEOUT, str(e)
         except HopperError as e:
             res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, str(e)
+        except concurrent.futures.CancelledError:
+            res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, "board_link stopped"
         if res.error_code != ErrorCode.NONE:
             self.get_logger().warning(f"set_outputs failed: {res.error_msg}")
-            res.digital_outputs = self._driver.reading().digital_outputs if self._driver else 0
+            res.digital_outputs = driver.reading().digital_outputs
         return res
 
-    def _publish_diagnostics(self) -> None:
-        if self._driver is None or self._diag_pub is None:
+    def _publish_diagnostics(self, driver: BoardLinkDriver) -> None:
+        pub = self._diag_pub
+        if pub is None or not self._active:
             return
-        level, message = self._health()
+        level, message = self._health(driver)
         self._last_level = level
-        c = self._driver.counters
-        r = self._driver.reading()
+        c = driver.counters
+        r = driver.reading()
         st = DiagnosticStatus()
         st.level = bytes([level])
         st.name = f"{self.get_name()}: link"
-        st.hardware_id = self._driver.settings.port
+        st.hardware_id = driver.settings.port
         st.message = message
         st.values = [
             KeyValue(key=k, value=str(v))
             for k, v in {
-                "state": self._driver.state.value,
+                "state": driver.state.value,
                 "firmware": r.firmware_version,
                 "protocol_version": r.protocol_version,
                 "frames_received": c.frames_received,
@@ -292,13 +328,15 @@ class BoardLinkNode(Node):
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [st]
-        self._diag_pub.publish(array)
+        pub.publish(array)
 
 
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = BoardLinkNode()
-    executor = SingleThreadedExecutor()
+    # The outputs service waits (bounded) for the ACK in its own group; other threads serve
+    # the lifecycle callbacks meanwhile.
+    executor = MultiThreadedExecutor(num_threads=3)
     executor.add_node(node)
     try:
         executor.spin()

@@ -205,3 +205,126 @@ def test_yaml_keys_are_declared_parameters() -> None:
     for key, value in params.items():
         default = PARAMETERS[key][0]
         assert type(value) is type(default), key
+
+
+# ----- hardware worker thread (STYLE 11) ------------------------------------------------------
+def _command(goal: float) -> ServoCommands:
+    return ServoCommands(
+        commands=[
+            ServoCommand(
+                id=4, mode=ServoCommand.MODE_JOINT, goal=goal, torque_limit=math.nan, torque_enable=True
+            )
+        ]
+    )
+
+
+def test_callbacks_return_promptly_while_the_bus_is_slow(rig: Any, emulator: PtyServer) -> None:
+    node, probe, executor = rig
+    with emulator.locked() as bus:
+        bus.faults.silent_ids = {1, 2, 3, 4}  # every transaction now runs out its retries
+    assert node.worker is not None
+    node.worker.submit(lambda: time.sleep(0.5))  # and the bus thread is stuck a while
+    node.set_parameters([Parameter("service_timeout_s", value=0.2)])
+    t0 = time.perf_counter()
+    node._on_commands(_command(0.3))
+    assert time.perf_counter() - t0 < 0.01, "servo/commands callback waited for the bus"
+    t0 = time.perf_counter()
+    res = node._on_set_torque(SetServoTorque.Request(ids=[2], enable=True), SetServoTorque.Response())
+    waited = time.perf_counter() - t0
+    assert res.error_code == ErrorCode.TIMEOUT, res.error_msg
+    assert 0.15 < waited < 0.4, waited  # bounded by service_timeout_s
+    # a silent bus: the states go stale (online false) instead of blocking anything
+    with emulator.locked() as bus:
+        bus.faults.silent_ids = set()
+    assert spin_until(executor, probe.all_online, 3.0)
+
+
+def test_services_do_not_block_other_callbacks_on_a_multithreaded_executor(
+    ros_context: Any, emulator: PtyServer
+) -> None:
+    import threading
+
+    from lifecycle_msgs.srv import GetState
+    from rclpy.executors import MultiThreadedExecutor
+
+    node = ServoDriverNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("port", value=emulator.path),
+            Parameter("calibration_file", value=str(CONFIG / "servos.yaml")),
+        ],
+    )
+    client_node = Node("servo_mt_client", context=ros_context)
+    ex = MultiThreadedExecutor(num_threads=3, context=ros_context)
+    ex.add_node(node)
+    ex.add_node(client_node)
+    spinner = threading.Thread(target=ex.spin, daemon=True)
+    spinner.start()
+    try:
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not (
+            node.driver is not None and all(s.online for s in node.driver.states)
+        ):
+            time.sleep(0.02)
+        torque = client_node.create_client(SetServoTorque, "servo/set_torque")
+        get_state = client_node.create_client(GetState, "servo_driver/get_state")
+        assert torque.wait_for_service(3.0) and get_state.wait_for_service(3.0)
+        assert node.worker is not None
+        node.worker.submit(lambda: time.sleep(0.6))  # a slow bus holds the hardware thread
+        slow = torque.call_async(SetServoTorque.Request(ids=[2], enable=True))
+        time.sleep(0.05)
+        t0 = time.monotonic()
+        quick = get_state.call_async(GetState.Request())
+        while not quick.done() and time.monotonic() - t0 < 2.0:
+            time.sleep(0.005)
+        assert quick.done() and not slow.done(), "another callback waited for the bus"
+        assert time.monotonic() - t0 < 0.3
+        while not slow.done() and time.monotonic() - t0 < 3.0:
+            time.sleep(0.01)
+        assert slow.result().error_code == ErrorCode.NONE, slow.result().error_msg
+    finally:
+        ex.shutdown()
+        spinner.join(2.0)
+        node.release()
+        node.destroy_node()
+        client_node.destroy_node()
+
+
+def test_lifecycle_cycle_joins_the_thread_and_reconnects(rig: Any, emulator: PtyServer) -> None:
+    import threading
+
+    node, probe, executor = rig
+    first = node.worker
+    assert first is not None and first.alive
+    node.trigger_deactivate()
+    node.trigger_cleanup()
+    assert node.worker is None and not first.alive
+    assert not [t for t in threading.enumerate() if t.name == "servo_driver-bus"]
+    with emulator.locked() as bus:
+        bus.brownout()  # a power cycle while released: the next configure must set it up again
+    node.trigger_configure()
+    node.trigger_activate()
+    assert node.worker is not None and node.worker is not first and node.worker.alive
+    n = len(probe.states)
+    assert spin_until(executor, lambda: len(probe.states) > n + 5 and probe.all_online(), 3.0)
+    probe.commands.publish(_command(-0.4))
+    assert spin_until(executor, lambda: abs(probe.latest().servos[3].position + 0.4) < 0.02, 3.0)
+
+
+def test_shutdown_turns_torque_off(rig: Any, emulator: PtyServer) -> None:
+    node, probe, executor = rig
+    probe.commands.publish(_command(0.2))
+    assert spin_until(executor, lambda: probe.latest().servos[3].torque_enabled, 3.0)
+    with emulator.locked() as bus:
+        assert bus.servo(4).table[24] == 1
+    node.trigger_shutdown()
+    assert node.worker is None
+
+    def all_free() -> bool:
+        with emulator.locked() as bus:
+            return all(s.table[24] == 0 for s in bus.servos.values())
+
+    deadline = time.monotonic() + 0.5  # the emulator thread reads the broadcast on its own time
+    while not all_free() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert all_free()

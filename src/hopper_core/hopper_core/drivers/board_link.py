@@ -104,6 +104,7 @@ class _Pending:
     result: hl.Ack | None = None
     error: str = ""
     done: bool = False
+    timed_out: bool = False  # the retry budget ran out without an ACK
 
 
 class BoardLinkDriver:
@@ -260,6 +261,7 @@ class BoardLinkDriver:
                         True,
                         (f"no ACK for command {seq} after {pend.attempts} tries"),
                     )
+                    pend.timed_out = True
                     self.counters.timeouts += 1
                     del self._pending[seq]
                     continue
@@ -363,6 +365,22 @@ class BoardLinkDriver:
         if pend.error or pend.result is None:
             return True, None, pend.error or "no result"
         return True, hl.parse_outputs_ack_payload(pend.result.payload), ""
+
+    def outputs_outcome(self, seq: int) -> tuple[bool, int | None, HopperError | None]:
+        """Like :meth:`result`, with the failure as a typed error (for a non-blocking owner).
+
+        ``(False, None, None)`` while pending; ``(True, outputs, None)`` on success;
+        ``(True, None, DeviceTimeoutError)`` when no ACK came within the retry budget and
+        ``(True, None, DeviceError)`` on a refusal or a lost link.
+        """
+        pend = self._submitted.get(seq)
+        timed_out = pend is not None and pend.timed_out
+        done, outputs, error = self.result(seq)
+        if not done:
+            return False, None, None
+        if error:
+            return True, None, (DeviceTimeoutError if timed_out else DeviceError)(error)
+        return True, outputs, None
 
     def submit_outputs(self, mask: int, values: int) -> int:
         """Send SET_OUTPUTS (acknowledged, retried); returns the seq to pass to :meth:`result`."""

@@ -120,10 +120,12 @@ class StandInWorld:
     def __init__(
         self,
         servos: Sequence[ServoSpec],
+        *,
         battery_voltage_v: float = 7.6,
         solar_voltage_v: float = 8.4,
         solar_current_a: float = 0.12,
         temperature_c: float = 25.0,
+        battery_current_a: float | None = None,
     ) -> None:
         ids = [s.id for s in servos]
         if len(set(ids)) != len(ids):
@@ -133,6 +135,8 @@ class StandInWorld:
         self.solar_voltage_v = solar_voltage_v
         self.solar_current_a = solar_current_a
         self.temperature_c = temperature_c
+        # Positive = charging; None = the solar current charges a pack with no other load.
+        self.battery_current_a = battery_current_a
         self.digital_outputs = 0
         self._time_s = 0.0
 
@@ -225,7 +229,9 @@ class StandInWorld:
             "solar_voltage": self.solar_voltage_v,
             "solar_current": self.solar_current_a,
             "battery_voltage": self.battery_voltage_v,
-            "battery_current": self.solar_current_a,
+            "battery_current": (
+                self.solar_current_a if self.battery_current_a is None else self.battery_current_a
+            ),
             "battery_temperature": self.temperature_c,
             "board_temperature": self.temperature_c,
         }
