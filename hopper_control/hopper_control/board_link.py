@@ -8,24 +8,26 @@ closed in on_cleanup/on_shutdown; the core driver reconnects with backoff while 
 Threading (STYLE 11): a hardware worker thread (:class:`hopper_core.drivers.worker.HardwareWorker`)
 owns the port and the core driver from on_configure to on_cleanup/on_shutdown: it services the
 link at ``step_rate_hz``, publishes ``board/state`` and ``diagnostics`` and executes queued
-requests. ``board/set_outputs`` runs in its own reentrant callback group: it queues the
-command, and waits on a future that the worker completes when the board's ACK arrives (or the
-retry budget runs out), at most (retries + 1.5) x ack_timeout_s + 0.1 s; with the
-:class:`MultiThreadedExecutor` of :func:`main` no other callback waits meanwhile.
+requests. ``board/set_outputs`` is an rclpy *async* callback in its own reentrant group: it
+queues the command and awaits an rclpy future that the worker completes when the board's ACK
+arrives or the retry budget runs out (bounded by a one-shot timer at (retries + 1.5) x
+ack_timeout_s + 0.1 s); while it is suspended the (single-threaded) executor serves every
+other callback.
 """
 
 from __future__ import annotations
 
 import concurrent.futures
 import math
-from typing import Any
+from typing import Any, TypeVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
+from rclpy.task import Future
 
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.board_link import BoardLinkDriver, LinkSettings, LinkState
@@ -36,6 +38,7 @@ from hopper_msgs.msg import BoardState, ErrorCode
 from hopper_msgs.srv import SetBoardOutputs
 
 _T = ParameterType
+R = TypeVar("R")
 
 PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
     "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
@@ -265,21 +268,41 @@ class BoardLinkNode(Node):
         pub.publish(msg)
 
     # ----- ROS callback: enqueue and wait (bounded) in its own group ---------------------------
-    def _on_set_outputs(self, req: SetBoardOutputs.Request, res: SetBoardOutputs.Response) -> Any:
+    async def _wait(self, job: concurrent.futures.Future[R], timeout_s: float) -> R:
+        """Await a worker future without blocking the executor; DeviceTimeoutError on timeout."""
+        wake: Future[None] = Future(executor=self.executor)
+        wake.add_done_callback(lambda _f: None)  # completing it schedules a task: wakes spin
+
+        def release(_: object = None) -> None:
+            if not wake.done():
+                wake.set_result(None)
+
+        job.add_done_callback(release)
+        timer = self.create_timer(max(timeout_s, 1e-3), release, callback_group=self._group)
+        try:
+            await wake
+        finally:
+            timer.cancel()
+            self.destroy_timer(timer)
+        if not job.done():
+            raise DeviceTimeoutError(f"board did not acknowledge outputs within {timeout_s:.2f} s")
+        return job.result()
+
+    async def _on_set_outputs(
+        self, req: SetBoardOutputs.Request, res: SetBoardOutputs.Response
+    ) -> Any:
         driver, worker = self._driver, self._worker
         if not self._active or driver is None or worker is None:
             res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, "board_link is not active"
             return res
         mask, values = int(req.mask), int(req.values)
         limit = (driver.settings.retries + 1.5) * driver.settings.ack_timeout_s + 0.1
+        deadline = self._wall.monotonic() + limit
         try:
-            ack = worker.call(lambda: self._submit_outputs(driver, mask, values), limit)
-            try:
-                res.digital_outputs = ack.result(timeout=limit)
-            except concurrent.futures.TimeoutError:
-                raise DeviceTimeoutError(
-                    f"board did not acknowledge outputs within {limit:.2f} s"
-                ) from None
+            ack = await self._wait(
+                worker.submit(lambda: self._submit_outputs(driver, mask, values)), limit
+            )
+            res.digital_outputs = await self._wait(ack, deadline - self._wall.monotonic())
             res.error_code = ErrorCode.NONE
         except CommandError as e:
             res.error_code, res.error_msg = ErrorCode.INVALID_ARGUMENT, str(e)
@@ -334,9 +357,9 @@ class BoardLinkNode(Node):
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = BoardLinkNode()
-    # The outputs service waits (bounded) for the ACK in its own group; other threads serve
-    # the lifecycle callbacks meanwhile.
-    executor = MultiThreadedExecutor(num_threads=3)
+    # One thread is enough: the link I/O runs on the node's worker thread and the outputs
+    # service awaits the ACK asynchronously.
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         executor.spin()

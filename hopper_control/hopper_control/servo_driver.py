@@ -10,17 +10,20 @@ Threading (STYLE 11): a hardware worker thread (:class:`hopper_core.drivers.work
 owns the port and the core driver from on_configure to on_cleanup/on_shutdown. It opens the
 port, runs the poll loop at ``poll_rate_hz`` and the diagnostics, executes queued commands and
 publishes (rclpy publishers are thread-safe). ROS callbacks only validate/convert and enqueue:
-``servo/commands`` returns at once (refusals land in ``last_refusal`` and the log); the two
-services wait for the worker's answer on a future, at most ``service_timeout_s``, in their own
-reentrant callback group, so on the :class:`MultiThreadedExecutor` of :func:`main` they never
-hold up the node's other callbacks.
+``servo/commands`` returns at once (refusals land in ``last_refusal`` and the log). The two
+services are rclpy *async* callbacks in their own reentrant group: each queues its job and
+awaits an rclpy future that the worker completes (which wakes the executor), or a one-shot
+timer after ``service_timeout_s``; while it is suspended the executor serves every other
+callback. So a SingleThreadedExecutor is enough (rclpy's MultiThreadedExecutor of this
+release busy-spins a core as soon as a node has a subscription, ros2/rclpy#1452).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import rclpy
 from ament_index_python.packages import get_package_share_directory
@@ -33,19 +36,21 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
+from rclpy.task import Future
 
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.servo_bus import Command, Health, ServoBusDriver, ServoReading
 from hopper_core.drivers.servo_config import BusSettings, load_calibration
 from hopper_core.drivers.worker import HardwareWorker
-from hopper_core.errors import CommandError, HopperError
+from hopper_core.errors import CommandError, DeviceTimeoutError, HopperError
 from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import ErrorCode, ServoCommands, ServoState, ServoStates
 from hopper_msgs.srv import ClearServoErrors, SetServoTorque
 
 _T = ParameterType
+R = TypeVar("R")
 
 
 def _default_calibration() -> str:
@@ -356,30 +361,57 @@ class ServoDriverNode(Node):
             self.last_refusal = f"not executed: {e}"
             self.get_logger().warning(f"servo command not executed: {e}")
 
-    def _on_set_torque(self, req: SetServoTorque.Request, res: SetServoTorque.Response) -> Any:
+    async def _on_set_torque(
+        self, req: SetServoTorque.Request, res: SetServoTorque.Response
+    ) -> Any:
         ids, enable = list(req.ids), bool(req.enable)
-        res.error_code, res.error_msg = self._service(lambda d: d.set_torque(ids, enable))
+        res.error_code, res.error_msg = await self._service(lambda d: d.set_torque(ids, enable))
         return res
 
-    def _on_clear_errors(
+    async def _on_clear_errors(
         self, req: ClearServoErrors.Request, res: ClearServoErrors.Response
     ) -> Any:
         ids = list(req.ids)
-        res.error_code, res.error_msg = self._service(lambda d: d.clear_errors(ids))
+        res.error_code, res.error_msg = await self._service(lambda d: d.clear_errors(ids))
         return res
 
-    def _service(self, call: Any) -> tuple[int, str]:
+    async def _wait(self, job: concurrent.futures.Future[R], timeout_s: float) -> R:
+        """Await a worker job without blocking the executor; DeviceTimeoutError after timeout_s."""
+        wake: Future[None] = Future(executor=self.executor)
+        wake.add_done_callback(lambda _f: None)  # completing it schedules a task: wakes spin
+
+        def release(_: object = None) -> None:
+            if not wake.done():
+                wake.set_result(None)
+
+        job.add_done_callback(release)
+        timer = self.create_timer(timeout_s, release, callback_group=self._group)
+        try:
+            await wake
+        finally:
+            timer.cancel()
+            self.destroy_timer(timer)
+        if not job.done():
+            job.cancel()
+            raise DeviceTimeoutError(f"no answer from the servo bus within {timeout_s:.2f} s")
+        return job.result()
+
+    async def _service(self, call: Any) -> tuple[int, str]:
         driver, worker = self._driver, self._worker
         if not self._active or driver is None or worker is None:
             return ErrorCode.HARDWARE_FAULT, "servo_driver is not active"
         try:
-            worker.call(lambda: call(driver), float(self._p("service_timeout_s")))
+            await self._wait(
+                worker.submit(lambda: call(driver)), float(self._p("service_timeout_s"))
+            )
         except CommandError as e:
             return ErrorCode.INVALID_ARGUMENT, str(e)
         except TimeoutError as e:
             return ErrorCode.TIMEOUT, str(e)
         except HopperError as e:
             return ErrorCode.HARDWARE_FAULT, str(e)
+        except concurrent.futures.CancelledError:
+            return ErrorCode.HARDWARE_FAULT, "servo_driver stopped before the bus answered"
         return ErrorCode.NONE, ""
 
     def _publish_diagnostics(self, d: ServoBusDriver) -> None:
@@ -443,9 +475,9 @@ class ServoDriverNode(Node):
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = ServoDriverNode()
-    # Services wait (bounded) for the hardware thread in their own group; the other threads
-    # keep serving the subscription and lifecycle callbacks meanwhile.
-    executor = MultiThreadedExecutor(num_threads=3)
+    # One thread is enough: the hardware I/O runs on the node's worker thread and the services
+    # await it asynchronously.
+    executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         executor.spin()

@@ -142,59 +142,36 @@ def test_yaml_keys_are_declared_parameters() -> None:
 
 
 # ----- hardware worker thread (STYLE 11) ------------------------------------------------------
-def test_set_outputs_waits_bounded_and_state_keeps_flowing(
-    ros_context: Any, emulator: PtyServer
+def test_set_outputs_waits_bounded_and_other_callbacks_run(
+    rig: Any, ros_context: Any, emulator: PtyServer
 ) -> None:
-    import threading
     import time
 
-    from rclpy.executors import MultiThreadedExecutor
+    from lifecycle_msgs.srv import GetState
 
-    node = BoardLinkNode(
-        context=ros_context, parameter_overrides=[Parameter("port", value=emulator.path)]
-    )
-    probe = Node("board_mt_probe", context=ros_context)
-    states: list[float] = []
-    probe.create_subscription(BoardState, "board/state", lambda _m: states.append(time.monotonic()), 10)
-    cli = probe.create_client(SetBoardOutputs, "board/set_outputs")
-    ex = MultiThreadedExecutor(num_threads=3, context=ros_context)
-    ex.add_node(node)
-    ex.add_node(probe)
-    spinner = threading.Thread(target=ex.spin, daemon=True)
-    spinner.start()
+    _node, executor, probe = rig
+    client_node = Node("board_slow_client", context=ros_context)
+    executor.add_node(client_node)
     try:
-        assert cli.wait_for_service(3.0)
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and not (node.driver and node.driver.reading().link_up):
-            time.sleep(0.02)
+        cli = client_node.create_client(SetBoardOutputs, "board/set_outputs")
+        get_state = client_node.create_client(GetState, "board_link/get_state")
+        assert spin_until(executor, lambda: cli.service_is_ready() and get_state.service_is_ready(), 3.0)
         with emulator.locked() as board:
             board.faults.mute = True  # firmware hung: no ACK will ever come
         t0 = time.monotonic()
-        n0 = len(states)
+        n0 = len(probe.states)
         fut = cli.call_async(SetBoardOutputs.Request(mask=1, values=1))
-        while not fut.done() and time.monotonic() - t0 < 3.0:
-            time.sleep(0.005)
+        spin_until(executor, lambda: False, 0.03)
+        quick = get_state.call_async(GetState.Request())
+        assert spin_until(executor, quick.done, 0.15) and not fut.done()
+        assert spin_until(executor, fut.done, 1.0)
         waited = time.monotonic() - t0
-        assert fut.done()
-        assert fut.result().error_code in (ErrorCode.TIMEOUT, ErrorCode.HARDWARE_FAULT)
-        limit = (3 + 1.5) * 0.05 + 0.1
-        assert waited < limit + 0.15, waited
-        assert len(states) - n0 >= 2, "board/state stopped while the service waited"
+        assert fut.result().error_code == ErrorCode.TIMEOUT, fut.result().error_msg
+        assert "ACK" in fut.result().error_msg
+        assert waited < (3 + 1.5) * 0.05 + 0.1 + 0.1, waited
+        assert len(probe.states) - n0 >= 2, "board/state stopped while the service waited"
     finally:
-        ex.shutdown()
-        spinner.join(2.0)
-        node.release()
-        node.destroy_node()
-        probe.destroy_node()
-
-
-def test_set_outputs_without_ack_is_a_timeout(rig: Any, emulator: PtyServer) -> None:
-    node, _executor, _probe = rig
-    with emulator.locked() as board:
-        board.faults.mute = True
-    res = node._on_set_outputs(SetBoardOutputs.Request(mask=1, values=1), SetBoardOutputs.Response())
-    assert res.error_code in (ErrorCode.TIMEOUT, ErrorCode.HARDWARE_FAULT), res.error_msg
-    assert "ACK" in res.error_msg or "acknowledge" in res.error_msg or "link" in res.error_msg
+        client_node.destroy_node()
 
 
 def test_lifecycle_cycle_reconnects(rig: Any) -> None:

@@ -218,75 +218,43 @@ def _command(goal: float) -> ServoCommands:
     )
 
 
-def test_callbacks_return_promptly_while_the_bus_is_slow(rig: Any, emulator: PtyServer) -> None:
-    node, probe, executor = rig
-    with emulator.locked() as bus:
-        bus.faults.silent_ids = {1, 2, 3, 4}  # every transaction now runs out its retries
-    assert node.worker is not None
-    node.worker.submit(lambda: time.sleep(0.5))  # and the bus thread is stuck a while
-    node.set_parameters([Parameter("service_timeout_s", value=0.2)])
-    t0 = time.perf_counter()
-    node._on_commands(_command(0.3))
-    assert time.perf_counter() - t0 < 0.01, "servo/commands callback waited for the bus"
-    t0 = time.perf_counter()
-    res = node._on_set_torque(SetServoTorque.Request(ids=[2], enable=True), SetServoTorque.Response())
-    waited = time.perf_counter() - t0
-    assert res.error_code == ErrorCode.TIMEOUT, res.error_msg
-    assert 0.15 < waited < 0.4, waited  # bounded by service_timeout_s
-    # a silent bus: the states go stale (online false) instead of blocking anything
-    with emulator.locked() as bus:
-        bus.faults.silent_ids = set()
-    assert spin_until(executor, probe.all_online, 3.0)
-
-
-def test_services_do_not_block_other_callbacks_on_a_multithreaded_executor(
-    ros_context: Any, emulator: PtyServer
+def test_callbacks_return_promptly_while_the_bus_is_slow(
+    rig: Any, emulator: PtyServer, ros_context: Any
 ) -> None:
-    import threading
-
     from lifecycle_msgs.srv import GetState
-    from rclpy.executors import MultiThreadedExecutor
 
-    node = ServoDriverNode(
-        context=ros_context,
-        parameter_overrides=[
-            Parameter("port", value=emulator.path),
-            Parameter("calibration_file", value=str(CONFIG / "servos.yaml")),
-        ],
-    )
-    client_node = Node("servo_mt_client", context=ros_context)
-    ex = MultiThreadedExecutor(num_threads=3, context=ros_context)
-    ex.add_node(node)
-    ex.add_node(client_node)
-    spinner = threading.Thread(target=ex.spin, daemon=True)
-    spinner.start()
+    node, probe, executor = rig
+    client_node = Node("servo_slow_client", context=ros_context)
+    executor.add_node(client_node)
     try:
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and not (
-            node.driver is not None and all(s.online for s in node.driver.states)
-        ):
-            time.sleep(0.02)
         torque = client_node.create_client(SetServoTorque, "servo/set_torque")
         get_state = client_node.create_client(GetState, "servo_driver/get_state")
-        assert torque.wait_for_service(3.0) and get_state.wait_for_service(3.0)
+        assert spin_until(
+            executor, lambda: torque.service_is_ready() and get_state.service_is_ready(), 3.0
+        )
+        with emulator.locked() as bus:
+            bus.faults.silent_ids = {1, 2, 3, 4}  # every transaction runs out its retries
         assert node.worker is not None
-        node.worker.submit(lambda: time.sleep(0.6))  # a slow bus holds the hardware thread
-        slow = torque.call_async(SetServoTorque.Request(ids=[2], enable=True))
-        time.sleep(0.05)
+        node.worker.submit(lambda: time.sleep(0.6))  # and the bus thread is stuck a while
+        node.set_parameters([Parameter("service_timeout_s", value=0.3)])
+        t0 = time.perf_counter()
+        node._on_commands(_command(0.3))  # the subscription callback only enqueues
+        assert time.perf_counter() - t0 < 0.01, "servo/commands callback waited for the bus"
         t0 = time.monotonic()
+        slow = torque.call_async(SetServoTorque.Request(ids=[2], enable=True))
+        spin_until(executor, lambda: False, 0.05)
         quick = get_state.call_async(GetState.Request())
-        while not quick.done() and time.monotonic() - t0 < 2.0:
-            time.sleep(0.005)
-        assert quick.done() and not slow.done(), "another callback waited for the bus"
-        assert time.monotonic() - t0 < 0.3
-        while not slow.done() and time.monotonic() - t0 < 3.0:
-            time.sleep(0.01)
-        assert slow.result().error_code == ErrorCode.NONE, slow.result().error_msg
+        # one executor thread: the pending service must not hold up the node's other callbacks
+        assert spin_until(executor, quick.done, 0.2), "get_state waited for the bus"
+        assert not slow.done()
+        assert spin_until(executor, slow.done, 1.0)
+        waited = time.monotonic() - t0
+        assert slow.result().error_code == ErrorCode.TIMEOUT, slow.result().error_msg
+        assert 0.25 < waited < 0.6, waited  # bounded by service_timeout_s
+        with emulator.locked() as bus:
+            bus.faults.silent_ids = set()
+        assert spin_until(executor, probe.all_online, 3.0)
     finally:
-        ex.shutdown()
-        spinner.join(2.0)
-        node.release()
-        node.destroy_node()
         client_node.destroy_node()
 
 

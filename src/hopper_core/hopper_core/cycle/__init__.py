@@ -4,6 +4,7 @@ Phases, topologies and error codes mirror hopper_msgs (HopperState.PHASE_*, TOPO
 ErrorCode); a test keeps the numbers equal.
 """
 
+from hopper_core.cycle.controller import CycleConfig, CycleController, Operation, Outcome, Sensors
 from hopper_core.cycle.machine import (
     PHASE_TOPOLOGY,
     TRANSITIONS,
@@ -19,11 +20,16 @@ from hopper_core.cycle.machine import (
 __all__ = [
     "PHASE_TOPOLOGY",
     "TRANSITIONS",
+    "CycleConfig",
+    "CycleController",
     "CycleInputs",
     "CycleMachine",
     "ErrorCode",
     "Event",
+    "Operation",
+    "Outcome",
     "Phase",
+    "Sensors",
     "Topology",
     "TransitionRefusedError",
 ]

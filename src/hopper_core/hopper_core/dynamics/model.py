@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from hopper_core.dynamics import kernel
 from hopper_core.errors import ConfigError, DynamicsError
 from hopper_core.mechanism.linkage import (
     FLAT_FOOT_ANGLE,
@@ -103,7 +104,10 @@ class GroundForces:
 class HopperDynamics:
     """The hopper's index-1 equations for one charge state, gravity and friction pair.
 
-    ``solve(q, v, mode)`` returns (q̈, [Fn, Ft, τ]) and is the hot path of every integrator.
+    ``solve(q, v, mode)`` returns (q̈, [Fn, Ft, τ]) and is the hot path of every integrator
+    (and of the SciPy reference): one call of the fused compiled kernel
+    (:mod:`hopper_core.dynamics.kernel`). ``solve_numpy`` is the same equations written
+    readably in numpy, kept as the reference the kernel is tested against.
     """
 
     def __init__(
@@ -131,6 +135,19 @@ class HopperDynamics:
         self._k = linkage.spring_k_npm
         self._l0 = linkage.spring_l0_m
         self._rows_cache: dict[tuple[int, ...], FloatArray] = {}
+        #: Every parameter of the fused kernels, packed once (layout in ``kernel.P_*``).
+        self.packed: FloatArray = kernel.pack_parameters(
+            linkage.amp,
+            linkage.phase,
+            linkage.mass,
+            linkage.inertia,
+            linkage.gear_rows,
+            linkage.gear_rhs,
+            self._k,
+            self._l0,
+            self.gravity,
+            self.mu_d,
+        )
 
     # --- the hot path ----------------------------------------------------------------------
     def _ground_matrix(self, rows: tuple[int, ...]) -> FloatArray:
@@ -146,6 +163,23 @@ class HopperDynamics:
         self, q: FloatArray, v: FloatArray, mode: ContactMode
     ) -> tuple[FloatArray, FloatArray]:
         """Accelerations q̈ (8) and ground forces [Fn, Ft, τ] (N, N, N·m) at (q, v)."""
+        acc, forces, ok = kernel.index1(
+            np.asarray(q, dtype=np.float64),
+            np.asarray(v, dtype=np.float64),
+            self.packed,
+            int(mode.airborne),
+            int(mode.flat),
+            int(mode.stick),
+            int(mode.sigma),
+        )
+        if not ok:
+            raise DynamicsError(f"singular index-1 system in mode {mode.name}")
+        return acc, forces
+
+    def solve_numpy(
+        self, q: FloatArray, v: FloatArray, mode: ContactMode
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`solve` written in plain numpy: the readable reference of the kernel."""
         ang = q[:6] + self._phase
         C = self._amp * np.cos(ang)
         S = self._amp * np.sin(ang)
@@ -235,6 +269,37 @@ class HopperDynamics:
         self, q: FloatArray, v: FloatArray, mode: ContactMode, tol: float = 1e-14
     ) -> tuple[FloatArray, FloatArray]:
         """Project positions onto Φ = Ψ = ground = 0 and velocities onto their derivative."""
+        qp, vp, r = kernel.project_kernel(
+            np.asarray(q, dtype=np.float64),
+            np.asarray(v, dtype=np.float64),
+            self.packed,
+            int(mode.airborne),
+            int(mode.flat),
+            int(mode.stick),
+            float(mode.x_stick_m),
+            tol,
+        )
+        if r < 0.0:
+            raise DynamicsError("position projection did not converge")
+        return qp, vp
+
+    def residual_max(self, q: FloatArray, mode: ContactMode) -> float:
+        """max |:meth:`constraint_residual`| (m and rad), compiled."""
+        return float(
+            kernel.constraint_residual_max(
+                np.asarray(q, dtype=np.float64),
+                self.packed,
+                int(mode.airborne),
+                int(mode.flat),
+                int(mode.stick),
+                float(mode.x_stick_m),
+            )
+        )
+
+    def project_numpy(
+        self, q: FloatArray, v: FloatArray, mode: ContactMode, tol: float = 1e-14
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`project` in plain numpy (the reference of the compiled projection)."""
         qp = q.copy()
         for _ in range(8):
             r = self.constraint_residual(qp, mode)

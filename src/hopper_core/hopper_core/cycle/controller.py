@@ -1,0 +1,423 @@
+"""The cycle controller: drives the motors through the operation cycle, one step per update.
+
+Pure logic around :class:`~hopper_core.cycle.machine.CycleMachine`: each :meth:`update` takes a
+:class:`Sensors` snapshot (board digital inputs and servo states, with their time) and returns
+the servo setpoints to send; every phase change goes through the strict machine, so an illegal
+request raises and changes nothing. The cycle node is a thin adapter around this class.
+
+How it knows where the nut is: the screw servo in wheel mode reports its present speed; while
+the pawl is engaged the controller integrates it into the charge level (nut travel over the
+stroke), and the nut's end stops bound the estimate.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+from hopper_core.cycle.machine import (
+    CycleInputs,
+    CycleMachine,
+    ErrorCode,
+    Event,
+    Phase,
+    TransitionRefusedError,
+)
+from hopper_core.errors import CommandError, ConfigError
+from hopper_core.world.standin import MODE_JOINT, MODE_WHEEL, NO_LOAD_SPEED_RAD_S, ServoSetpoint
+
+
+@dataclass(frozen=True)
+class CycleConfig:
+    """Servo roles, calibrated angles and timeouts (SI units)."""
+
+    screw_id: int = 1
+    pawl_id: int = 2
+    righting_id: int = 3
+    steering_id: int = 4
+    screw_speed_rad_s: float = NO_LOAD_SPEED_RAD_S
+    stroke_screw_rad: float = NO_LOAD_SPEED_RAD_S * 20.0  # screw turn for a full nut stroke
+    pawl_rest_rad: float = 0.0
+    pawl_trip_rad: float = 0.8
+    righting_rest_rad: float = 0.0
+    righting_sweep_rad: float = 2.3
+    steering_limit_rad: float = 2.5
+    steering_ratio: float = 1.0  # robot yaw per rad of steering servo
+    heading_tolerance_rad: float = 0.01
+    retract_timeout_s: float = 90.0
+    charge_timeout_s: float = 120.0
+    release_timeout_s: float = 2.0
+    takeoff_timeout_s: float = 1.0
+    flight_margin_s: float = 0.5  # beyond the predicted flight time
+    settle_s: float = 0.5
+    righting_timeout_s: float = 20.0
+    steer_timeout_s: float = 20.0
+
+    def __post_init__(self) -> None:
+        for name in ("screw_speed_rad_s", "stroke_screw_rad", "settle_s"):
+            if not getattr(self, name) > 0.0:
+                raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """One snapshot of what the cycle looks at (board inputs, servo states, operator)."""
+
+    time_s: float
+    pawl_engaged: bool
+    nut_retracted: bool
+    nut_extended: bool
+    foot_contact: bool
+    upright: bool
+    screw_velocity_rad_s: float
+    steering_rad: float
+    servos_online: bool = True
+    deadman: bool = True
+    energy_ok: bool = True
+
+
+class Operation(Enum):
+    CHARGE = "charge"
+    RELEASE = "release"
+    HOP = "hop"
+    STEER = "steer"
+    SELF_RIGHT = "self_right"
+    DISCHARGE = "discharge"
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """How an operation ended."""
+
+    operation: Operation
+    code: ErrorCode
+    message: str
+
+
+@dataclass
+class _Run:
+    operation: Operation
+    charge_level: float = 1.0
+    heading_rad: float = math.nan
+    flight_s: float = math.nan  # predicted flight time; NaN until the prediction is in
+    phase_start_s: float = 0.0
+    steering_goal_rad: float = 0.0
+    righted: bool = False
+    stages: list[str] = field(default_factory=list)
+
+
+_CHARGING_PHASES = (Phase.RETRACT, Phase.CHARGE)
+
+
+class CycleController:
+    """Runs one operation at a time through the cycle; see the module docstring."""
+
+    def __init__(
+        self, config: CycleConfig | None = None, machine: CycleMachine | None = None
+    ) -> None:
+        self.config = config or CycleConfig()
+        self.machine = machine or CycleMachine()
+        self.charge_level = 0.0  # estimate, 0..1
+        self.heading_rad = 0.0  # estimate from the steering servo's travel on the ground
+        self.outcome: Outcome | None = None
+        self.fault_text = ""
+        self._run: _Run | None = None
+        self._last_time_s = math.nan
+        self._last_steering_rad = math.nan
+        self._commands: dict[int, ServoSetpoint] = {}
+
+    # ----- requests -------------------------------------------------------------------------
+    @property
+    def phase(self) -> Phase:
+        return self.machine.phase
+
+    @property
+    def busy(self) -> bool:
+        return self._run is not None
+
+    @property
+    def operation(self) -> Operation | None:
+        return self._run.operation if self._run else None
+
+    @property
+    def awaiting_prediction(self) -> bool:
+        """LOCKED in a hop or release that waits for :meth:`set_prediction` before the pawl trips."""
+        run = self._run
+        return (
+            run is not None
+            and run.operation in (Operation.HOP, Operation.RELEASE)
+            and self.phase is Phase.LOCKED
+            and math.isnan(run.flight_s)
+        )
+
+    def start(
+        self,
+        operation: Operation,
+        sensors: Sensors,
+        *,
+        charge_level: float = 1.0,
+        heading_rad: float = math.nan,
+    ) -> None:
+        """Begin ``operation``; raises CommandError or TransitionRefusedError (nothing changes)."""
+        if self._run is not None:
+            raise CommandError(f"busy with {self._run.operation.value} in {self.phase.name}")
+        if not (math.isfinite(charge_level) and 0.0 <= charge_level <= 1.0):
+            raise CommandError(f"charge_level must be in [0, 1], got {charge_level!r}")
+        needs_heading = operation in (Operation.STEER, Operation.HOP)
+        if needs_heading and not math.isfinite(heading_rad):
+            raise CommandError(f"heading must be a finite angle (rad), got {heading_rad!r}")
+        first = {
+            Operation.CHARGE: Event.RETRACT,
+            Operation.HOP: Event.STEER,  # from IDLE, or in place when already LOCKED
+            Operation.RELEASE: Event.RELEASE,  # checked now, fired once the prediction is in
+            Operation.STEER: Event.STEER,
+            Operation.SELF_RIGHT: Event.SELF_RIGHT,
+            Operation.DISCHARGE: Event.DISCHARGE,
+        }[operation]
+        code, reason = self.machine.check(first, self._inputs(sensors))
+        if code is not ErrorCode.NONE:
+            raise TransitionRefusedError(self.phase, first, code, reason)
+        self._run = _Run(operation=operation, charge_level=charge_level, heading_rad=heading_rad)
+        self.outcome = None
+        if operation is not Operation.RELEASE:
+            self._fire(first, sensors)
+        self._enter(sensors)
+
+    def set_prediction(self, flight_s: float) -> None:
+        """The model's predicted flight time for the coming release; lets the pawl trip."""
+        if self._run is None:
+            raise CommandError("no operation waits for a prediction")
+        if not (math.isfinite(flight_s) and flight_s >= 0.0):
+            raise CommandError(f"predicted flight time must be >= 0 s, got {flight_s!r}")
+        self._run.flight_s = flight_s
+
+    def abort(self, sensors: Sensors, reason: str) -> Phase:
+        """Stop the operation and hold; raises TransitionRefusedError during a jump."""
+        if self.phase in _CHARGING_PHASES or self.phase in (
+            Phase.STEERING,
+            Phase.SELF_RIGHTING,
+            Phase.DISCHARGE,
+        ):
+            self._fire(Event.ABORT, sensors)
+        elif self.phase in (Phase.RELEASE, Phase.TAKEOFF, Phase.FLIGHT, Phase.LANDING):
+            self.machine.fire(Event.ABORT, self._inputs(sensors))  # raises: the jump is under way
+        self._stop_motors()
+        self._finish(ErrorCode.ABORTED, f"aborted: {reason}")
+        return self.phase
+
+    # ----- the step -------------------------------------------------------------------------
+    def update(self, sensors: Sensors) -> list[ServoSetpoint]:
+        """Advance the running operation; return the setpoints that changed since the last call."""
+        dt = 0.0 if math.isnan(self._last_time_s) else max(0.0, sensors.time_s - self._last_time_s)
+        self._last_time_s = sensors.time_s
+        self._track(sensors, dt)
+        if self.phase is Phase.UNKNOWN:
+            self._fire(Event.INIT_ARMED if sensors.pawl_engaged else Event.INIT, sensors)
+            self.charge_level = 0.0
+        if not sensors.servos_online and self.phase is not Phase.FAULT:
+            self._fault(sensors, "a servo is offline")
+        elif self._run is not None:
+            try:
+                self._step(sensors)
+            except TransitionRefusedError as e:
+                self._fault(sensors, str(e))
+        return self._take_commands()
+
+    def _track(self, sensors: Sensors, dt: float) -> None:
+        c = self.config
+        if self.phase in (Phase.CHARGE, Phase.DISCHARGE, Phase.LOCKED) and sensors.pawl_engaged:
+            self.charge_level += sensors.screw_velocity_rad_s * dt / c.stroke_screw_rad
+        if sensors.nut_retracted and sensors.pawl_engaged:
+            self.charge_level = 0.0
+        if sensors.nut_extended and sensors.pawl_engaged:
+            self.charge_level = 1.0
+        self.charge_level = min(1.0, max(0.0, self.charge_level))
+        if not math.isnan(self._last_steering_rad) and sensors.foot_contact:
+            self.heading_rad = math.remainder(
+                self.heading_rad
+                + c.steering_ratio * (sensors.steering_rad - self._last_steering_rad),
+                2 * math.pi,
+            )
+        self._last_steering_rad = sensors.steering_rad
+
+    def _step(self, s: Sensors) -> None:
+        run = self._run
+        assert run is not None
+        c = self.config
+        elapsed = s.time_s - run.phase_start_s
+        phase = self.phase
+        if phase is Phase.STEERING:
+            if abs(s.steering_rad - run.steering_goal_rad) < c.heading_tolerance_rad:
+                self._fire(Event.STEERED, s)
+                if run.operation is Operation.HOP:
+                    self._fire(Event.RETRACT, s)
+                else:
+                    self._finish(ErrorCode.NONE, f"heading {self.heading_rad:.3f} rad")
+                self._enter(s)
+            elif elapsed > c.steer_timeout_s:
+                self._timeout(s, "steering")
+        elif (
+            phase is Phase.LOCKED and run.operation is Operation.HOP and "steered" not in run.stages
+        ):
+            # A hop that starts armed steers in place (LOCKED -> LOCKED) before it releases.
+            if abs(s.steering_rad - run.steering_goal_rad) < c.heading_tolerance_rad:
+                run.stages.append("steered")
+            elif elapsed > c.steer_timeout_s:
+                self._timeout(s, "steering")
+        elif phase is Phase.RETRACT:
+            if s.nut_retracted and s.pawl_engaged:
+                self._fire(Event.RETRACTED, s)
+                self.charge_level = 0.0
+                self._enter(s)
+            elif elapsed > c.retract_timeout_s:
+                self._timeout(s, "retract")
+        elif phase is Phase.CHARGE:
+            if self.charge_level >= run.charge_level - 1e-6 or s.nut_extended:
+                self._fire(Event.CHARGED, s)
+                self._enter(s)
+            elif elapsed > c.charge_timeout_s:
+                self._timeout(s, "charge")
+        elif phase is Phase.LOCKED:
+            if run.operation is Operation.CHARGE:
+                self._finish(ErrorCode.NONE, f"charged to {self.charge_level:.2f}")
+            elif not math.isnan(run.flight_s):
+                self._fire(Event.RELEASE, s)
+                self._enter(s)
+        elif phase is Phase.RELEASE:
+            if not s.pawl_engaged:
+                self._fire(Event.PAWL_TRIPPED, s)
+                self.charge_level = 0.0
+                self._enter(s)
+            elif elapsed > c.release_timeout_s:
+                self._timeout(s, "pawl trip")
+        elif phase is Phase.TAKEOFF:
+            if not s.foot_contact:
+                self._fire(Event.LIFTOFF, s)
+                self._enter(s)
+            elif elapsed > c.takeoff_timeout_s:
+                self._timeout(s, "liftoff")
+        elif phase is Phase.FLIGHT:
+            # A robot that lands on its side never closes the foot switch: trust the prediction.
+            if s.foot_contact or elapsed > run.flight_s + c.flight_margin_s:
+                self._fire(Event.TOUCHDOWN, s)
+                self._enter(s)
+        elif phase is Phase.LANDING:
+            if elapsed >= c.settle_s:
+                self._fire(Event.AT_REST, s)
+                if not s.upright and run.operation is Operation.HOP:
+                    self._fire(Event.SELF_RIGHT, s)
+                    self._enter(s)
+                else:
+                    self._finish(
+                        ErrorCode.NONE, "landed upright" if s.upright else "landed, not upright"
+                    )
+        elif phase is Phase.SELF_RIGHTING:
+            if s.upright and not run.righted:
+                run.righted = True
+                self._command(self._joint(c.righting_id, c.righting_rest_rad))
+            if run.righted:
+                self._fire(Event.RIGHTED, s)
+                self._finish(
+                    ErrorCode.NONE,
+                    "hopped, landed and righted" if run.operation is Operation.HOP else "upright",
+                )
+            elif elapsed > c.righting_timeout_s:
+                self._timeout(s, "self-righting")
+        elif phase is Phase.DISCHARGE:
+            if s.nut_retracted:
+                self._fire(Event.DISCHARGED, s)
+                self._enter(s)
+                self._finish(ErrorCode.NONE, "spring unloaded")
+            elif elapsed > c.charge_timeout_s:
+                self._timeout(s, "discharge")
+        elif phase is Phase.IDLE and run.operation is Operation.RELEASE:
+            self._finish(ErrorCode.WRONG_PHASE, "not armed")
+
+    def _enter(self, s: Sensors) -> None:
+        """Commands for the phase just entered."""
+        run = self._run
+        c = self.config
+        if run is not None:
+            run.phase_start_s = s.time_s
+        phase = self.phase
+        steering_hop = phase is Phase.LOCKED and run is not None and run.operation is Operation.HOP
+        if run is not None and (phase is Phase.STEERING or steering_hop):
+            delta = (
+                math.remainder(run.heading_rad - self.heading_rad, 2 * math.pi) / c.steering_ratio
+            )
+            goal = max(-c.steering_limit_rad, min(c.steering_limit_rad, s.steering_rad + delta))
+            run.steering_goal_rad = goal
+            self._command(self._joint(c.steering_id, goal))
+        if phase is Phase.RETRACT:
+            self._command(self._joint(c.pawl_id, c.pawl_rest_rad))
+            self._command(self._wheel(-c.screw_speed_rad_s))
+        elif phase is Phase.CHARGE:
+            self._command(self._wheel(c.screw_speed_rad_s))
+        elif phase is Phase.LOCKED:
+            self._command(self._wheel(0.0))
+        elif phase is Phase.RELEASE:
+            self._command(self._joint(c.pawl_id, c.pawl_trip_rad))
+        elif phase is Phase.TAKEOFF:
+            self._command(self._joint(c.pawl_id, c.pawl_rest_rad))
+        elif phase is Phase.SELF_RIGHTING:
+            self._command(self._joint(c.righting_id, c.righting_sweep_rad))
+        elif phase is Phase.DISCHARGE:
+            self._command(self._wheel(-c.screw_speed_rad_s))
+        elif phase is Phase.IDLE:
+            self._command(self._wheel(0.0))
+
+    # ----- helpers --------------------------------------------------------------------------
+    def _inputs(self, s: Sensors) -> CycleInputs:
+        return CycleInputs(
+            upright=s.upright,
+            foot_contact=s.foot_contact,
+            pawl_engaged=s.pawl_engaged,
+            deadman=s.deadman,
+            energy_ok=s.energy_ok,
+            fault_active=not s.servos_online,
+        )
+
+    def _fire(self, event: Event, s: Sensors) -> None:
+        self.machine.fire(event, self._inputs(s))
+
+    def _timeout(self, s: Sensors, what: str) -> None:
+        self._fault(s, f"{what} did not finish in time", ErrorCode.TIMEOUT)
+
+    def _fault(self, s: Sensors, text: str, code: ErrorCode = ErrorCode.HARDWARE_FAULT) -> None:
+        self.fault_text = text
+        if self.phase is not Phase.FAULT:
+            self.machine.fire(Event.FAULT, self._inputs(s))
+        self._stop_motors()
+        if self._run is not None:
+            self._finish(code, text)
+
+    def reset(self, sensors: Sensors) -> Phase:
+        """Leave FAULT once its cause is gone (to IDLE, or LOCKED if the pawl holds a charge)."""
+        event = Event.RESUME_ARMED if sensors.pawl_engaged else Event.RESET
+        self._fire(event, sensors)
+        self.fault_text = ""
+        return self.phase
+
+    def _finish(self, code: ErrorCode, message: str) -> None:
+        if self._run is not None:
+            self.outcome = Outcome(self._run.operation, code, message)
+        self._run = None
+
+    def _stop_motors(self) -> None:
+        self._command(self._wheel(0.0))
+
+    def _wheel(self, speed: float) -> ServoSetpoint:
+        return ServoSetpoint(id=self.config.screw_id, mode=MODE_WHEEL, goal=speed)
+
+    @staticmethod
+    def _joint(servo_id: int, goal: float) -> ServoSetpoint:
+        return ServoSetpoint(id=servo_id, mode=MODE_JOINT, goal=goal)
+
+    def _command(self, setpoint: ServoSetpoint) -> None:
+        self._commands[setpoint.id] = setpoint
+
+    def _take_commands(self) -> list[ServoSetpoint]:
+        out = sorted(self._commands.values(), key=lambda sp: sp.id)
+        self._commands.clear()
+        return out

@@ -1,0 +1,714 @@
+"""Fused, compiled hot path of the index-1 model and of one Newmark step (numba, ``cache=True``).
+
+:meth:`HopperDynamics.solve_numpy` is the readable reference of the equations; the kernels
+here evaluate exactly the same ones (tests hold them equal to round-off) in one compiled call,
+so a single evaluation costs about a microsecond instead of ~40 small numpy calls. Everything a
+kernel needs is packed once per model into one float vector (layout ``P_*`` below), and the
+contact mode is passed as four small integers, because unboxing arguments is what a call from
+Python costs.
+
+The Newmark step solves its implicit equation for q̈₊ by a modified Newton iteration: the
+Jacobians ∂a/∂q and ∂a/∂q̇ (forward differences, 16 evaluations) are kept in a workspace and
+reused across steps, step sizes and event re-steps of the same mode, and refreshed only when
+the contraction rate shows they went stale. The iteration matrix for a step of size h is then
+W = I − h²/4 ∂a/∂q − h/2 ∂a/∂q̇ (an 8 × 8 LU, refactored when h changes).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+__all__ = [
+    "NEWTON_META",
+    "STATUS_DIVERGED",
+    "STATUS_OK",
+    "STATUS_PROJECTION",
+    "STATUS_SINGULAR",
+    "ballistic_shift",
+    "constraint_residual_max",
+    "index1",
+    "newmark_step_kernel",
+    "project_kernel",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def _jit(fn: F) -> F:
+    """``numba.njit(cache=True)``; no fastmath, so results equal the numpy reference to round-off."""
+    return cast(F, njit(cache=True, nogil=True)(fn))
+
+
+NQ = 8
+N_ROWS = 10  #: point-table rows packed: the six COMs, B, P, loop, toe
+R_B, R_P, R_LOOP, R_TOE = 6, 7, 8, 9
+
+# Layout of the packed parameter vector.
+P_AMP = 0
+P_PHASE = P_AMP + N_ROWS * 6
+P_MASS = P_PHASE + N_ROWS * 6
+P_IDIAG = P_MASS + 6
+P_GEAR = P_IDIAG + NQ
+P_GEAR_RHS = P_GEAR + 2 * NQ
+P_K = P_GEAR_RHS + 2
+P_L0 = P_K + 1
+P_GRAV = P_L0 + 1
+P_MU_D = P_GRAV + 1
+P_MTOT = P_MU_D + 1
+P_SIZE = P_MTOT + 1
+
+STATUS_OK = 0
+STATUS_SINGULAR = 1  #: singular index-1 matrix
+STATUS_DIVERGED = 2  #: the Newmark iteration did not converge
+STATUS_PROJECTION = 3  #: the position projection did not converge
+
+#: Newton workspace ``meta`` entries: Jacobians valid, their mode code, h of the LU, statistics.
+NEWTON_META = 6
+M_VALID, M_MODE, M_H, M_REFRESH, M_THETA, M_ITER = 0, 1, 2, 3, 4, 5
+THETA_REFRESH = 1e-3  #: contraction rate above which the reused Jacobians are refreshed
+
+
+def pack_parameters(  # noqa: PLR0917
+    amp: FloatArray,
+    phase: FloatArray,
+    mass: FloatArray,
+    inertia: FloatArray,
+    gear_rows: FloatArray,
+    gear_rhs: FloatArray,
+    spring_k: float,
+    spring_l0: float,
+    gravity: float,
+    mu_d: float,
+) -> FloatArray:
+    """The packed parameter vector of one model (SI units); ``amp``/``phase`` are (≥10, 6)."""
+    P = np.zeros(P_SIZE)
+    P[P_AMP:P_PHASE] = amp[:N_ROWS].ravel()
+    P[P_PHASE:P_MASS] = phase[:N_ROWS].ravel()
+    P[P_MASS:P_IDIAG] = mass
+    P[P_IDIAG : P_IDIAG + 6] = inertia
+    P[P_GEAR:P_GEAR_RHS] = gear_rows.ravel()
+    P[P_GEAR_RHS:P_K] = gear_rhs
+    P[P_K] = spring_k
+    P[P_L0] = spring_l0
+    P[P_GRAV] = gravity
+    P[P_MU_D] = mu_d
+    P[P_MTOT] = float(np.sum(mass))
+    return P
+
+
+# --- small dense linear algebra ------------------------------------------------------------
+@_jit
+def _solve_inplace(A: FloatArray, b: FloatArray, n: int) -> bool:
+    """Gaussian elimination with partial pivoting on A[:n, :n] x = b[:n]; x overwrites b."""
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        if not big > 0.0 or not math.isfinite(big):
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+            b[k], b[p] = b[p], b[k]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            f = A[i, k] * inv
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+                b[i] -= f * b[k]
+    for k in range(n - 1, -1, -1):
+        s = b[k]
+        for j in range(k + 1, n):
+            s -= A[k, j] * b[j]
+        b[k] = s / A[k, k]
+    return True
+
+
+@_jit
+def _lu_factor(A: FloatArray, piv: IntArray, n: int) -> bool:
+    """In-place LU with partial pivoting (row swaps recorded in ``piv``)."""
+    for k in range(n):
+        p = k
+        big = abs(A[k, k])
+        for i in range(k + 1, n):
+            if abs(A[i, k]) > big:
+                big = abs(A[i, k])
+                p = i
+        piv[k] = p
+        if not big > 0.0 or not math.isfinite(big):
+            return False
+        if p != k:
+            for j in range(n):
+                A[k, j], A[p, j] = A[p, j], A[k, j]
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            A[i, k] *= inv
+            f = A[i, k]
+            if f != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= f * A[k, j]
+    return True
+
+
+@_jit
+def _lu_solve(A: FloatArray, piv: IntArray, b: FloatArray, n: int) -> None:
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            b[k], b[p] = b[p], b[k]
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= A[i, j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[i, j] * b[j]
+        b[i] = s / A[i, i]
+
+
+# --- the index-1 evaluation ----------------------------------------------------------------
+@_jit
+def _ground_rows(airborne: int, flat: int, stick: int, rows: IntArray) -> int:
+    """Coordinates held by the ground in multiplier order (zH, xH, γ1); returns their count."""
+    if airborne:
+        return 0
+    n = 0
+    rows[n] = 7
+    n += 1
+    if stick:
+        rows[n] = 6
+        n += 1
+    if flat:
+        rows[n] = 0
+        n += 1
+    return n
+
+
+@_jit
+def _index1_into(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
+    q: FloatArray,
+    v: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    sigma: int,
+    acc: FloatArray,
+    forces: FloatArray,
+) -> bool:
+    """Accelerations (8) and ground forces [Fn, Ft, τ] at (q, q̇): the fused index-1 solve."""
+    C = np.empty((9, 6))
+    S = np.empty((9, 6))
+    for r in range(9):
+        for k in range(6):
+            ang = q[k] + P[P_PHASE + 6 * r + k]
+            amp = P[P_AMP + 6 * r + k]
+            C[r, k] = amp * math.cos(ang)
+            S[r, k] = amp * math.sin(ang)
+    rows = np.empty(3, dtype=np.int64)
+    ng = _ground_rows(airborne, flat, stick, rows)
+    n = NQ + 4 + ng
+    K = np.zeros((n, n))
+    rhs = np.zeros(n)
+    w2 = np.empty(6)
+    for k in range(6):
+        w2[k] = v[k] * v[k]
+    g = P[P_GRAV]
+    mtot = P[P_MTOT]
+    # Mass matrix Σ m (Jxᵀ Jx + Jzᵀ Jz) + I, with Jx = [−S, 1, 0] and Jz = [C, 0, 1].
+    for j in range(6):
+        for k in range(j, 6):
+            s = 0.0
+            for i in range(6):
+                m = P[P_MASS + i]
+                s += m * (S[i, j] * S[i, k] + C[i, j] * C[i, k])
+            K[j, k] = s
+            K[k, j] = s
+        K[j, j] += P[P_IDIAG + j]
+    for k in range(6):
+        cx = 0.0
+        cz = 0.0
+        for i in range(6):
+            m = P[P_MASS + i]
+            cx -= m * S[i, k]
+            cz += m * C[i, k]
+        K[k, 6] = cx
+        K[6, k] = cx
+        K[k, 7] = cz
+        K[7, k] = cz
+        rhs[k] = -g * cz
+    K[6, 6] = mtot + P[P_IDIAG + 6]
+    K[7, 7] = mtot + P[P_IDIAG + 7]
+    # Velocity-product accelerations of the COMs, b = −Σ_k (C, S)[:, k] γ̇_k², as forces.
+    sx = 0.0
+    sz = 0.0
+    for i in range(6):
+        bx = 0.0
+        bz = 0.0
+        for k in range(6):
+            bx -= C[i, k] * w2[k]
+            bz -= S[i, k] * w2[k]
+        m = P[P_MASS + i]
+        mbx = m * bx
+        mbz = m * bz
+        sx += mbx
+        sz += mbz
+        for j in range(6):
+            rhs[j] += S[i, j] * mbx - C[i, j] * mbz
+    rhs[6] = -sx
+    rhs[7] = -sz - g * mtot
+    # Springs between B and P (tension only).
+    dx = 0.0
+    dz = 0.0
+    for k in range(6):
+        dx += C[R_B, k] - C[R_P, k]
+        dz += S[R_B, k] - S[R_P, k]
+    length = math.sqrt(dx * dx + dz * dz)
+    stretch = length - P[P_L0]
+    if stretch > 0.0:
+        force = P[P_K] * stretch
+        for k in range(6):
+            dL = (dx * (S[R_P, k] - S[R_B, k]) + dz * (C[R_B, k] - C[R_P, k])) / length
+            rhs[k] -= force * dL
+    # Constraint rows: loop closure, gears, ground; K[:8, 8:] = −(rows)ᵀ.
+    cl_w2 = 0.0
+    sl_w2 = 0.0
+    for k in range(6):
+        K[NQ, k] = -S[R_LOOP, k]
+        K[NQ + 1, k] = C[R_LOOP, k]
+        K[k, NQ] = S[R_LOOP, k]
+        K[k, NQ + 1] = -C[R_LOOP, k]
+        cl_w2 += C[R_LOOP, k] * w2[k]
+        sl_w2 += S[R_LOOP, k] * w2[k]
+    rhs[NQ] = cl_w2
+    rhs[NQ + 1] = sl_w2
+    for r in range(2):
+        for k in range(NQ):
+            gv = P[P_GEAR + NQ * r + k]
+            K[NQ + 2 + r, k] = gv
+            K[k, NQ + 2 + r] = -gv
+    for i in range(ng):
+        K[NQ + 4 + i, rows[i]] = 1.0
+        K[rows[i], NQ + 4 + i] = -1.0
+    mu_d = P[P_MU_D]
+    if not airborne and not stick:
+        # Sliding friction Ft = −σ μd Fn on the xH equation, Fn being the zH multiplier.
+        K[6, NQ + 4] += sigma * mu_d
+    if not _solve_inplace(K, rhs, n):
+        return False
+    for k in range(NQ):
+        acc[k] = rhs[k]
+    forces[0] = 0.0
+    forces[1] = 0.0
+    forces[2] = 0.0
+    if ng > 0:
+        forces[0] = rhs[NQ + 4]
+        if stick:
+            forces[1] = rhs[NQ + 5]
+        else:
+            forces[1] = -sigma * mu_d * rhs[NQ + 4]
+        if flat:
+            forces[2] = rhs[n - 1]
+    for k in range(NQ):
+        if not math.isfinite(acc[k]):
+            return False
+    return True
+
+
+@_jit
+def index1(  # noqa: PLR0917
+    q: FloatArray, v: FloatArray, P: FloatArray, airborne: int, flat: int, stick: int, sigma: int
+) -> tuple[FloatArray, FloatArray, bool]:
+    """(q̈, [Fn, Ft, τ], ok) at (q, q̇) in the given contact mode."""
+    acc = np.empty(NQ)
+    forces = np.empty(3)
+    ok = _index1_into(q, v, P, airborne, flat, stick, sigma, acc, forces)
+    return acc, forces, ok
+
+
+# --- constraints and projection ------------------------------------------------------------
+@_jit
+def _constraints(  # noqa: PLR0917
+    q: FloatArray,
+    P: FloatArray,
+    rows: IntArray,
+    ng: int,
+    x_stick: float,
+    res: FloatArray,
+    Cm: FloatArray,
+) -> float:
+    """Residual [Φ, Ψ, ground − target] into ``res``, rows into ``Cm``; returns max |res|."""
+    px = 0.0
+    pz = 0.0
+    for k in range(NQ):
+        Cm[0, k] = 0.0
+        Cm[1, k] = 0.0
+    for k in range(6):
+        ang = q[k] + P[P_PHASE + 6 * R_LOOP + k]
+        amp = P[P_AMP + 6 * R_LOOP + k]
+        c = amp * math.cos(ang)
+        s = amp * math.sin(ang)
+        px += c
+        pz += s
+        Cm[0, k] = -s
+        Cm[1, k] = c
+    res[0] = px
+    res[1] = pz
+    for r in range(2):
+        s = 0.0
+        for k in range(NQ):
+            gv = P[P_GEAR + NQ * r + k]
+            s += gv * q[k]
+            Cm[2 + r, k] = gv
+        res[2 + r] = s - P[P_GEAR_RHS + r]
+    for i in range(ng):
+        idx = rows[i]
+        for k in range(NQ):
+            Cm[4 + i, k] = 0.0
+        Cm[4 + i, idx] = 1.0
+        target = x_stick if idx == 6 else 0.0
+        res[4 + i] = q[idx] - target
+    big = 0.0
+    for i in range(4 + ng):
+        big = max(big, abs(res[i]))
+    return big
+
+
+@_jit
+def _min_norm_correction(Cm: FloatArray, r: FloatArray, nc: int, out: FloatArray) -> bool:
+    """out = Cmᵀ (Cm Cmᵀ)⁻¹ r."""
+    A = np.empty((nc, nc))
+    b = np.empty(nc)
+    for i in range(nc):
+        b[i] = r[i]
+        for j in range(nc):
+            s = 0.0
+            for k in range(NQ):
+                s += Cm[i, k] * Cm[j, k]
+            A[i, j] = s
+    if not _solve_inplace(A, b, nc):
+        return False
+    for k in range(NQ):
+        s = 0.0
+        for i in range(nc):
+            s += Cm[i, k] * b[i]
+        out[k] = s
+    return True
+
+
+@_jit
+def _project_into(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    x_stick: float,
+    tol: float,
+    qp: FloatArray,
+    vp: FloatArray,
+) -> float:
+    """Project q onto Φ = Ψ = ground = 0 and q̇ onto the tangent space; returns the residual.
+
+    A negative return value means the projection failed.
+    """
+    rows = np.empty(3, dtype=np.int64)
+    ng = _ground_rows(airborne, flat, stick, rows)
+    nc = 4 + ng
+    res = np.empty(7)
+    Cm = np.empty((7, NQ))
+    dq = np.empty(NQ)
+    for k in range(NQ):
+        qp[k] = q[k]
+    big = 0.0
+    converged = False
+    for _ in range(8):
+        big = _constraints(qp, P, rows, ng, x_stick, res, Cm)
+        if big <= tol:
+            converged = True
+            break
+        if not _min_norm_correction(Cm, res, nc, dq):
+            return -1.0
+        for k in range(NQ):
+            qp[k] -= dq[k]
+    if not converged:
+        big = _constraints(qp, P, rows, ng, x_stick, res, Cm)
+        if big > 1e-9 or not math.isfinite(big):
+            return -1.0
+    big_final = _constraints(qp, P, rows, ng, x_stick, res, Cm)
+    cv = np.empty(7)
+    for i in range(nc):
+        s = 0.0
+        for k in range(NQ):
+            s += Cm[i, k] * v[k]
+        cv[i] = s
+    if not _min_norm_correction(Cm, cv, nc, dq):
+        return -1.0
+    for k in range(NQ):
+        vp[k] = v[k] - dq[k]
+    return big_final
+
+
+@_jit
+def project_kernel(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    x_stick: float,
+    tol: float,
+) -> tuple[FloatArray, FloatArray, float]:
+    """(q, q̇ projected, residual after projection); residual < 0 means failure."""
+    qp = np.empty(NQ)
+    vp = np.empty(NQ)
+    r = _project_into(q, v, P, airborne, flat, stick, x_stick, tol, qp, vp)
+    return qp, vp, r
+
+
+@_jit
+def constraint_residual_max(  # noqa: PLR0917
+    q: FloatArray, P: FloatArray, airborne: int, flat: int, stick: int, x_stick: float
+) -> float:
+    """max |[Φ, Ψ, ground − target]| (m and rad)."""
+    rows = np.empty(3, dtype=np.int64)
+    ng = _ground_rows(airborne, flat, stick, rows)
+    res = np.empty(7)
+    Cm = np.empty((7, NQ))
+    return _constraints(q, P, rows, ng, x_stick, res, Cm)
+
+
+# --- one Newmark step ----------------------------------------------------------------------
+@_jit
+def _refresh_jacobians(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    f0: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    sigma: int,
+    jq: FloatArray,
+    jv: FloatArray,
+) -> bool:
+    """Forward-difference ∂a/∂q and ∂a/∂q̇ at (q, q̇), where a(q, q̇) = ``f0``."""
+    acc = np.empty(NQ)
+    frc = np.empty(3)
+    x = q.copy()
+    eps = math.sqrt(2.220446049250313e-16)
+    for j in range(NQ):
+        d = eps * max(1.0, abs(q[j]))
+        x[j] = q[j] + d
+        d = x[j] - q[j]
+        if not _index1_into(x, v, P, airborne, flat, stick, sigma, acc, frc):
+            return False
+        for i in range(NQ):
+            jq[i, j] = (acc[i] - f0[i]) / d
+        x[j] = q[j]
+    y = v.copy()
+    for j in range(NQ):
+        d = eps * max(1.0, abs(v[j]))
+        y[j] = v[j] + d
+        d = y[j] - v[j]
+        if not _index1_into(q, y, P, airborne, flat, stick, sigma, acc, frc):
+            return False
+        for i in range(NQ):
+            jv[i, j] = (acc[i] - f0[i]) / d
+        y[j] = v[j]
+    return True
+
+
+@_jit
+def _build_iteration_matrix(
+    jq: FloatArray, jv: FloatArray, hh4: float, h2: float, W: FloatArray, piv: IntArray
+) -> bool:
+    for i in range(NQ):
+        for j in range(NQ):
+            W[i, j] = -hh4 * jq[i, j] - h2 * jv[i, j]
+        W[i, i] += 1.0
+    return _lu_factor(W, piv, NQ)
+
+
+@_jit
+def newmark_step_kernel(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
+    q: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    a_guess: FloatArray,
+    h: float,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    sigma: int,
+    x_stick: float,
+    tol: float,
+    max_iter: int,
+    jq: FloatArray,
+    jv: FloatArray,
+    W: FloatArray,
+    piv: IntArray,
+    meta: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, int, float]:
+    """One Newmark step (α = ½, β = ¼) solved by modified Newton, projected, re-evaluated.
+
+    Solves a₊ = a(q_b + h²/4 a₊, q̇_b + h/2 a₊) to ``tol`` relative on q̈, with
+    q_b = q + h q̇ + h²/4 q̈ and q̇_b = q̇ + h/2 q̈. Returns (q₊, q̇₊, q̈₊, forces₊, evaluations,
+    status, constraint residual after projection). ``jq``, ``jv``, ``W``, ``piv`` and ``meta``
+    are the caller's workspace, reused across calls.
+    """
+    hh4 = 0.25 * h * h
+    h2 = 0.5 * h
+    qb = np.empty(NQ)
+    vb = np.empty(NQ)
+    for k in range(NQ):
+        qb[k] = q[k] + h * v[k] + hh4 * a[k]
+        vb[k] = v[k] + h2 * a[k]
+    an = a_guess.copy()
+    qt = np.empty(NQ)
+    vt = np.empty(NQ)
+    f = np.empty(NQ)
+    frc = np.empty(3)
+    dx = np.empty(NQ)
+    q1 = np.empty(NQ)
+    v1 = np.empty(NQ)
+    a1 = np.empty(NQ)
+    f1 = np.empty(3)
+    mode_code = float(airborne + 2 * flat + 4 * stick + 8 * (sigma + 1))
+    n_eval = 0
+    fresh = False
+    converged = False
+    norm_prev = 0.0
+    it = 0
+    while it < max_iter:
+        for k in range(NQ):
+            qt[k] = qb[k] + hh4 * an[k]
+            vt[k] = vb[k] + h2 * an[k]
+        if not _index1_into(qt, vt, P, airborne, flat, stick, sigma, f, frc):
+            return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, 0.0
+        n_eval += 1
+        if meta[M_VALID] == 0.0 or meta[M_MODE] != mode_code:
+            if not _refresh_jacobians(qt, vt, f, P, airborne, flat, stick, sigma, jq, jv):
+                return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, 0.0
+            n_eval += 2 * NQ
+            meta[M_VALID] = 1.0
+            meta[M_MODE] = mode_code
+            meta[M_H] = -1.0
+            meta[M_REFRESH] += 1.0
+            fresh = True
+        if meta[M_H] != h:
+            if not _build_iteration_matrix(jq, jv, hh4, h2, W, piv):
+                return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, 0.0
+            meta[M_H] = h
+        scale = 0.0
+        for k in range(NQ):
+            dx[k] = f[k] - an[k]
+            scale = max(scale, abs(f[k]))
+        scale = tol * (1.0 + scale)
+        _lu_solve(W, piv, dx, NQ)
+        norm = 0.0
+        for k in range(NQ):
+            an[k] += dx[k]
+            norm = max(norm, abs(dx[k]))
+        if not math.isfinite(norm):
+            break
+        if norm <= scale:
+            converged = True
+            break
+        if it > 0:
+            theta = norm / norm_prev
+            meta[M_THETA] = theta
+            if theta < 1.0 and theta / (1.0 - theta) * norm <= scale:
+                converged = True
+                break
+            if theta > THETA_REFRESH and not fresh:
+                # The reused Jacobians went stale: refresh at the next iterate.
+                meta[M_VALID] = 0.0
+        norm_prev = norm
+        it += 1
+    meta[M_ITER] += it + 1
+    if not converged:
+        return q1, v1, a1, f1, n_eval, STATUS_DIVERGED, 0.0
+    for k in range(NQ):
+        qt[k] = qb[k] + hh4 * an[k]
+        vt[k] = vb[k] + h2 * an[k]
+    r = _project_into(qt, vt, P, airborne, flat, stick, x_stick, 1e-14, q1, v1)
+    if r < 0.0:
+        return q1, v1, a1, f1, n_eval, STATUS_PROJECTION, 0.0
+    if not _index1_into(q1, v1, P, airborne, flat, stick, sigma, a1, f1):
+        return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, r
+    return q1, v1, a1, f1, n_eval + 1, STATUS_OK, r
+
+
+# --- flight --------------------------------------------------------------------------------
+@_jit
+def ballistic_shift(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    P: FloatArray,
+    c0: FloatArray,
+    v0: FloatArray,
+    dt: float,
+) -> tuple[FloatArray, FloatArray]:
+    """Translate the mechanism (H) so its COM sits on the closed-form ballistic path at ``dt``."""
+    g = P[P_GRAV]
+    mtot = P[P_MTOT]
+    qs = q.copy()
+    vs = v.copy()
+    cx = 0.0
+    cz = 0.0
+    for i in range(6):
+        m = P[P_MASS + i]
+        xi = 0.0
+        zi = 0.0
+        for k in range(6):
+            ang = q[k] + P[P_PHASE + 6 * i + k]
+            amp = P[P_AMP + 6 * i + k]
+            xi += amp * math.cos(ang)
+            zi += amp * math.sin(ang)
+        cx += m * (q[6] + xi)
+        cz += m * (q[7] + zi)
+    qs[6] += c0[0] + v0[0] * dt - cx / mtot
+    qs[7] += c0[1] + v0[1] * dt - 0.5 * g * dt * dt - cz / mtot
+    vx = mtot * v[6]
+    vz = mtot * v[7]
+    for k in range(6):
+        jx = 0.0
+        jz = 0.0
+        for i in range(6):
+            ang = qs[k] + P[P_PHASE + 6 * i + k]
+            amp = P[P_AMP + 6 * i + k]
+            m = P[P_MASS + i]
+            jx -= m * amp * math.sin(ang)
+            jz += m * amp * math.cos(ang)
+        vx += jx * v[k]
+        vz += jz * v[k]
+    vs[6] += v0[0] - vx / mtot
+    vs[7] += v0[1] - g * dt - vz / mtot
+    return qs, vs
+
+
+@_jit
+def toe_height(q: FloatArray, P: FloatArray) -> float:
+    """z of the toe (m)."""
+    z = q[7]
+    for k in range(6):
+        z += P[P_AMP + 6 * R_TOE + k] * math.sin(q[k] + P[P_PHASE + 6 * R_TOE + k])
+    return z
