@@ -28,6 +28,7 @@ setup(
             "launcher = hopper_bringup.launcher:main",
             "topic = hopper_bringup.topic_tool:main",
             "recorder = hopper_bringup.recorder:main",
+            "mission = hopper_bringup.mission:main",
         ],
     },
 )

@@ -26,6 +26,7 @@ setup(
         "console_scripts": [
             "monitor = hopper_control.monitor:main",
             "power_monitor = hopper_control.power_monitor:main",
+            "cycle = hopper_control.cycle:main",
             "servo_driver = hopper_control.servo_driver:main",
             "board_link = hopper_control.board_link:main",
         ],

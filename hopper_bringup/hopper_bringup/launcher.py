@@ -6,8 +6,14 @@ parameter files, ``use_sim_time``) and stops them all with SIGINT when a require
 the duration ends, or the launcher itself is interrupted. Compose mode builds the same node
 classes in this process on one executor, for a small companion computer.
 
+A profile's ``processes`` (device emulators) are started first in both modes, as child
+processes, each awaited until it prints its ``ready`` text; they are stopped (SIGINT) after
+the nodes, so the drivers still reach the devices when they turn torque off. ``{run_dir}`` in
+commands and parameters is a fresh directory under /tmp, removed at exit.
+
     launcher --profile sim --duration 10
     launcher --profile sim --compose --namespace hopper1
+    launcher --profile emulated --duration 5
 """
 
 from __future__ import annotations
@@ -15,9 +21,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
+import threading
 import time
 from pathlib import Path
 from types import FrameType
@@ -29,7 +38,14 @@ from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from hopper_bringup.profile import NodeSpec, Profile, ProfileError, load_profile
+from hopper_bringup.profile import (
+    NodeSpec,
+    ProcessSpec,
+    Profile,
+    ProfileError,
+    expand,
+    load_profile,
+)
 
 STOP_GRACE_S = 5.0
 
@@ -64,14 +80,109 @@ def ros_args(
     return args
 
 
+def _stop_children(children: dict[str, subprocess.Popen[Any]]) -> int:
+    """SIGINT every child still running, escalate after a grace period; return worst rc."""
+    for p in children.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + STOP_GRACE_S
+    for name, p in children.items():
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            print(f"[launcher] {name} ignored SIGINT for {STOP_GRACE_S} s: SIGTERM", flush=True)
+            p.terminate()
+            try:
+                p.wait(timeout=2.0)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    worst = 0
+    for name, p in children.items():
+        rc = p.returncode
+        print(f"[launcher] {name} exited with {rc}", flush=True)
+        if rc != 0:
+            worst = rc if worst == 0 else worst
+    return worst
+
+
+class AuxProcesses:
+    """The profile's non-ROS programs (emulators): started before the nodes, stopped after."""
+
+    def __init__(self, specs: tuple[ProcessSpec, ...], run_dir: Path) -> None:
+        self.specs = specs
+        self.run_dir = run_dir
+        self.children: dict[str, subprocess.Popen[str]] = {}
+        self._pumps: list[threading.Thread] = []
+
+    def start(self) -> None:
+        for spec in self.specs:
+            argv, ready = spec.expand(self.run_dir)
+            print(f"[launcher] starting {spec.name}: {' '.join(argv)}", flush=True)
+            try:
+                proc = subprocess.Popen(
+                    argv,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                    start_new_session=True,
+                )
+            except OSError as e:
+                raise ProfileError(f"process {spec.name}: cannot run {argv[0]!r}: {e}") from e
+            self.children[spec.name] = proc
+            seen = threading.Event()
+            pump = threading.Thread(
+                target=self._pump, args=(spec.name, proc, ready, seen), daemon=True
+            )
+            pump.start()
+            self._pumps.append(pump)
+            if ready is None:
+                continue
+            deadline = time.monotonic() + spec.ready_timeout_s
+            while not seen.wait(0.05):
+                if proc.poll() is not None:
+                    raise ProfileError(
+                        f"process {spec.name} exited with {proc.returncode} before {ready!r}"
+                    )
+                if time.monotonic() > deadline:
+                    raise ProfileError(
+                        f"process {spec.name} did not print {ready!r} "
+                        f"within {spec.ready_timeout_s} s"
+                    )
+
+    @staticmethod
+    def _pump(
+        name: str, proc: subprocess.Popen[str], ready: str | None, seen: threading.Event
+    ) -> None:
+        # Drains the child's output (a full pipe would block it) and relays it, prefixed.
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            print(f"[{name}] {line.rstrip()}", flush=True)
+            if ready is not None and ready in line:
+                seen.set()
+
+    def stop(self) -> int:
+        rc = _stop_children(dict(reversed(list(self.children.items()))))
+        for pump in self._pumps:
+            pump.join(1.0)
+        return rc
+
+
 class ProcessLauncher:
     """Runs each node of a profile as a child process and stops them together."""
 
-    def __init__(self, profile: Profile, namespace: str, overrides: dict[str, str]) -> None:
+    def __init__(
+        self,
+        profile: Profile,
+        namespace: str,
+        overrides: dict[str, str],
+        run_dir: Path | None = None,
+    ) -> None:
         self.profile = profile
         self.namespace = namespace
         self.overrides = overrides
         self.children: dict[str, subprocess.Popen[bytes]] = {}
+        self.aux = AuxProcesses(profile.processes, run_dir or Path(tempfile.gettempdir()))
         self._stop_requested = False
 
     def request_stop(self, signum: int, _frame: FrameType | None) -> None:
@@ -79,6 +190,7 @@ class ProcessLauncher:
         self._stop_requested = True
 
     def start(self) -> None:
+        self.aux.start()
         for spec in self.profile.nodes:
             cmd = [
                 str(executable_path(spec)),
@@ -101,29 +213,10 @@ class ProcessLauncher:
             time.sleep(0.1)
 
     def stop(self) -> int:
-        """SIGINT every child still running, escalate after a grace period; return worst rc."""
-        for p in self.children.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        deadline = time.monotonic() + STOP_GRACE_S
-        for name, p in self.children.items():
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                print(f"[launcher] {name} ignored SIGINT for {STOP_GRACE_S} s: SIGTERM", flush=True)
-                p.terminate()
-                try:
-                    p.wait(timeout=2.0)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
-        worst = 0
-        for name, p in self.children.items():
-            rc = p.returncode
-            print(f"[launcher] {name} exited with {rc}", flush=True)
-            if rc != 0:
-                worst = rc if worst == 0 else worst
-        return worst
+        """Stop the nodes (SIGINT, escalating), then the processes; return the worst rc."""
+        rc = _stop_children(dict(self.children))
+        aux_rc = self.aux.stop()
+        return rc or aux_rc
 
 
 def _coerce(value: str) -> Any:
@@ -131,9 +224,30 @@ def _coerce(value: str) -> Any:
 
 
 def run_composed(
+    profile: Profile,
+    namespace: str,
+    overrides: dict[str, str],
+    duration_s: float,
+    run_dir: Path | None = None,
+) -> int:
+    """Build every node class in this process and spin them on one executor.
+
+    The profile's processes (emulators) still run as child processes, started first and
+    stopped after the nodes; the result is the worst exit code among them (0 when all are).
+    """
+    aux = AuxProcesses(profile.processes, run_dir or Path(tempfile.gettempdir()))
+    rc = 0
+    try:
+        aux.start()
+        rc = _spin_composed(profile, namespace, overrides, duration_s)
+    finally:
+        aux_rc = aux.stop()
+    return rc or aux_rc
+
+
+def _spin_composed(
     profile: Profile, namespace: str, overrides: dict[str, str], duration_s: float
 ) -> int:
-    """Build every node class in this process and spin them on one executor."""
     rclpy.init()
     nodes = []
     try:
@@ -153,7 +267,8 @@ def run_composed(
                     parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
                 )
             )
-        # Nodes never block in callbacks (STYLE 11), so one thread serves them all.
+        # Nodes never block in callbacks (STYLE 11; the hardware drivers do their I/O on
+        # their own worker threads and await it asynchronously), so one thread serves them all.
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
@@ -173,6 +288,9 @@ def run_composed(
         return 0
     finally:
         for node in nodes:
+            release = getattr(node, "release", None)
+            if callable(release):
+                release()  # hardware nodes: torque off, port closed, worker joined
             node.destroy_node()
         rclpy.try_shutdown()
 
@@ -201,18 +319,25 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    run_dir: Path | None = None
     try:
-        overrides = {}
+        cli_overrides = {}
         for item in args.param:
             key, sep, value = item.partition(":=")
             if not sep or not key:
                 raise ProfileError(f"parameter override {item!r} is not [NODE.]NAME:=VALUE")
-            overrides[key] = value
+            cli_overrides[key] = value
         profile = load_profile(args.profile)
         print(f"[launcher] profile {profile.path} ({profile.description})", flush=True)
+        # one directory per run: concurrent runs never share a pty link
+        run_dir = Path(tempfile.mkdtemp(prefix="hopper-run-", dir="/tmp"))
+        overrides = {
+            **profile.overrides(run_dir),
+            **{k: expand(v, run_dir) for k, v in cli_overrides.items()},
+        }
         if args.compose:
-            return run_composed(profile, args.namespace, overrides, args.duration)
-        launcher = ProcessLauncher(profile, args.namespace, overrides)
+            return run_composed(profile, args.namespace, overrides, args.duration, run_dir)
+        launcher = ProcessLauncher(profile, args.namespace, overrides, run_dir)
         signal.signal(signal.SIGINT, launcher.request_stop)
         signal.signal(signal.SIGTERM, launcher.request_stop)
         try:
@@ -224,6 +349,9 @@ def main(argv: list[str] | None = None) -> int:
     except ProfileError as e:
         print(f"[launcher] error: {e}", file=sys.stderr)
         return 2
+    finally:
+        if run_dir is not None:
+            shutil.rmtree(run_dir, ignore_errors=True)
 
 
 if __name__ == "__main__":

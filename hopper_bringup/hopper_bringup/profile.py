@@ -2,10 +2,18 @@
 
 A profile is a small YAML file (``profiles/<name>.yaml``) read by the rclpy-only launcher. The
 ROS 2 launch files in ``launch/`` describe the same graphs for robots with a full ROS 2 install.
+
+Besides ``nodes`` a profile may list ``processes``: non-ROS programs (device emulators) started
+before the nodes, each with a ``command`` (argv list) and an optional ``ready`` text the
+launcher waits for on the program's output. ``parameters`` maps ``node.name`` to a value
+applied after the parameter files. In commands, ready texts and parameter values
+``{run_dir}`` is a fresh directory of this run (under /tmp), so concurrent runs never share a
+pty link.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,12 +37,41 @@ class NodeSpec:
 
 
 @dataclass(frozen=True)
+class ProcessSpec:
+    """A non-ROS program the profile needs running before its nodes (e.g. an emulator)."""
+
+    name: str
+    command: tuple[str, ...]
+    ready: str | None = None  # text on the program's output that says it is ready
+    ready_timeout_s: float = 10.0
+
+    def expand(self, run_dir: Path) -> tuple[list[str], str | None]:
+        """The argv and ready text with ``{run_dir}`` filled in."""
+        ready = expand(self.ready, run_dir) if self.ready is not None else None
+        return [expand(a, run_dir) for a in self.command], ready
+
+
+def expand(text: str, run_dir: Path) -> str:
+    """Fill ``{run_dir}`` in; any other brace is left alone."""
+    return text.replace("{run_dir}", str(run_dir))
+
+
+@dataclass(frozen=True)
 class Profile:
     path: Path
     description: str
     use_sim_time: bool
     parameter_files: tuple[Path, ...]
     nodes: tuple[NodeSpec, ...] = field(default_factory=tuple)
+    processes: tuple[ProcessSpec, ...] = field(default_factory=tuple)
+    parameters: tuple[tuple[str, Any], ...] = field(default_factory=tuple)
+
+    def overrides(self, run_dir: Path) -> dict[str, str]:
+        """The profile's ``parameters`` as launcher overrides (``node.name`` -> YAML text)."""
+        return {
+            key: expand(value, run_dir) if isinstance(value, str) else json.dumps(value)
+            for key, value in self.parameters
+        }
 
     def parameters_for(self, node_name: str) -> dict[str, Any]:
         """Merged ``ros__parameters`` for ``node_name`` from every parameter file (later wins)."""
@@ -125,10 +162,39 @@ def load_profile(name_or_path: str) -> Profile:
     files = tuple(_resolve(str(f), "config", ".yaml") for f in raw.get("parameter_files", []))
     for f in files:
         load_parameter_file(f)
+    processes = []
+    for i, entry in enumerate(raw.get("processes") or []):
+        command = entry.get("command") if isinstance(entry, dict) else None
+        if (
+            not isinstance(entry, dict)
+            or "name" not in entry
+            or not isinstance(command, list)
+            or not command
+            or not all(isinstance(a, (str, int, float)) for a in command)
+        ):
+            raise ProfileError(
+                f"profile {path}: processes[{i}] needs a name and a non-empty command list"
+            )
+        processes.append(
+            ProcessSpec(
+                name=str(entry["name"]),
+                command=tuple(str(a) for a in command),
+                ready=str(entry["ready"]) if entry.get("ready") is not None else None,
+                ready_timeout_s=float(entry.get("ready_timeout_s", 10.0)),
+            )
+        )
+    names = [n.name for n in nodes] + [p.name for p in processes]
+    if len(set(names)) != len(names):
+        raise ProfileError(f"profile {path}: node and process names must be unique: {names}")
+    params = raw.get("parameters") or {}
+    if not isinstance(params, dict) or not all("." in str(k) for k in params):
+        raise ProfileError(f"profile {path}: 'parameters' maps node.name to a value")
     return Profile(
         path=path,
         description=str(raw.get("description", "")),
         use_sim_time=bool(raw.get("use_sim_time", False)),
         parameter_files=files,
         nodes=tuple(nodes),
+        processes=tuple(processes),
+        parameters=tuple((str(k), v) for k, v in params.items()),
     )

@@ -2,8 +2,9 @@
 
 It publishes ``servo/states`` and ``board/state`` as the hardware drivers would, obeys
 ``servo/commands``, and publishes ``/clock`` so every other node can run on simulated time
-(``use_sim_time``), faster than real time when ``time_scale`` > 1. The world itself lives in
-:mod:`hopper_core.world`; this node only converts messages and keeps time.
+(``use_sim_time``), faster than real time when ``time_scale`` > 1. Each jump it plays is
+published on ``hopper/takeoff`` (source SIMULATED). The world itself is
+:class:`hopper_core.world.hopper.HopperWorld`; this node only converts messages and keeps time.
 """
 
 from __future__ import annotations
@@ -19,9 +20,12 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from hopper_control.convert import takeoff_report
 from hopper_core.errors import CommandError, ConfigError
-from hopper_core.world import BoardReading, ServoReading, ServoSetpoint, ServoSpec, StandInWorld
-from hopper_msgs.msg import BoardState, ServoCommands, ServoState, ServoStates
+from hopper_core.params import load_params
+from hopper_core.world import BoardReading, ServoReading, ServoSetpoint, ServoSpec
+from hopper_core.world.hopper import HopperWorld, WorldParams
+from hopper_msgs.msg import BoardState, ServoCommands, ServoState, ServoStates, TakeoffReport
 
 
 def sim_time_msg(t_s: float) -> Time:
@@ -71,7 +75,7 @@ def board_state_msg(reading: BoardReading, stamp: Time) -> BoardState:
 
 
 class SimNode(Node):
-    """Owns a :class:`StandInWorld`, steps it on a wall timer, publishes what hardware would."""
+    """Owns a :class:`HopperWorld`, steps it on a wall timer, publishes what hardware would."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("sim_node", **kwargs)
@@ -105,6 +109,44 @@ class SimNode(Node):
                 "duration_s", 0.0, "stop after this much simulated time, s; 0 = run until stopped"
             )
         )
+        defaults = WorldParams()
+        world_params = WorldParams(
+            stroke_time_s=float(
+                param(
+                    "stroke_time_s",
+                    defaults.stroke_time_s,
+                    "nut end stop to end stop at no-load screw speed, s",
+                )
+            ),
+            pawl_trip_rad=float(
+                param(
+                    "pawl_trip_rad",
+                    defaults.pawl_trip_rad,
+                    "pawl servo angle that trips the pawl, rad",
+                )
+            ),
+            righting_angle_rad=float(
+                param(
+                    "righting_angle_rad",
+                    defaults.righting_angle_rad,
+                    "righting servo angle that rights the robot, rad",
+                )
+            ),
+            gravity_mps2=float(
+                param(
+                    "gravity_mps2", defaults.gravity_mps2, "gravity, m/s^2 (Moon 1.62, Mars 3.71)"
+                )
+            ),
+            mu_s=float(param("mu_s", defaults.mu_s, "static friction of foot on ground")),
+            mu_d=float(param("mu_d", defaults.mu_d, "dynamic friction of foot on ground")),
+            initial_soc=float(
+                param("initial_soc", defaults.initial_soc, "battery state of charge at start, 0..1")
+            ),
+            solar_power_w=float(
+                param("solar_power_w", defaults.solar_power_w, "power the panel delivers, W")
+            ),
+        )
+        params_file = str(param("params_file", "", "mechanism parameter YAML; empty = packaged"))
         if not (len(ids) == len(names) == len(modes)):
             raise ConfigError(
                 f"servo_ids, servo_names and servo_modes must have equal length, got "
@@ -119,11 +161,13 @@ class SimNode(Node):
         if not self._time_scale > 0.0:
             raise ConfigError(f"time_scale must be > 0, got {self._time_scale}")
         self._substeps = round(substeps)
-        self._world = StandInWorld(
+        self._world = HopperWorld(
             [
                 ServoSpec(id=int(i), name=str(n), mode=int(m))
                 for i, n, m in zip(ids, names, modes, strict=True)
-            ]
+            ],
+            params=world_params,
+            hopper=load_params(params_file or None),
         )
         self._next_board_s = 0.0
         self._refused = 0
@@ -135,6 +179,7 @@ class SimNode(Node):
         self._servo_pub = self.create_publisher(ServoStates, "servo/states", 10)
         self._board_pub = self.create_publisher(BoardState, "board/state", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self._takeoff_pub = self.create_publisher(TakeoffReport, "hopper/takeoff", 10)
         self.create_subscription(ServoCommands, "servo/commands", self._on_commands, 10)
         self.create_timer(1.0 / self._servo_rate_hz / self._time_scale, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -142,6 +187,18 @@ class SimNode(Node):
     @property
     def sim_time_s(self) -> float:
         return self._world.time_s
+
+    @property
+    def world(self) -> HopperWorld:
+        return self._world
+
+    def summary(self) -> str:
+        """Where the robot went, printed when the node stops."""
+        w = self._world
+        return (
+            f"{w.time_s:.1f} s simulated, {len(w.jumps)} jump(s), at ({w.x_m:.2f}, {w.y_m:.2f}) m, "
+            f"{'upright' if w.upright else 'not upright'}, battery {w.soc * 100:.1f} %"
+        )
 
     def _on_commands(self, msg: ServoCommands) -> None:
         for command in msg.commands:
@@ -165,7 +222,22 @@ class SimNode(Node):
             return
         dt = 1.0 / self._physics_rate_hz
         for _ in range(self._substeps):
-            self._world.step(dt)
+            jump = self._world.step(dt)
+            if jump is not None:
+                r = jump.result
+                self.get_logger().info(
+                    f"jump {jump.number}: charge {jump.charge:.2f}, {r.takeoff_speed_mps:.2f} m/s at "
+                    f"{math.degrees(r.takeoff_angle_rad):.1f} deg, lands {r.landing_x_m:.2f} m ahead "
+                    f"{'upright' if r.landed_upright else 'on its side'}"
+                )
+                self._takeoff_pub.publish(
+                    takeoff_report(
+                        r,
+                        TakeoffReport.SOURCE_SIMULATED,
+                        jump.number,
+                        sim_time_msg(self._world.time_s),
+                    )
+                )
         now = self._world.time_s
         stamp = sim_time_msg(now)
         self._clock_pub.publish(Clock(clock=stamp))
@@ -190,6 +262,9 @@ class SimNode(Node):
             values=[
                 KeyValue(key="sim_time_s", value=f"{self._world.time_s:.3f}"),
                 KeyValue(key="refused_commands", value=str(self._refused)),
+                KeyValue(key="jumps", value=str(len(self._world.jumps))),
+                KeyValue(key="position_m", value=f"{self._world.x_m:.3f},{self._world.y_m:.3f}"),
+                KeyValue(key="battery_soc", value=f"{self._world.soc:.4f}"),
                 KeyValue(key="time_scale", value=str(self._time_scale)),
             ],
         )
@@ -207,5 +282,6 @@ def main(args: list[str] | None = None) -> None:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        print(f"[sim_node] {node.summary()}", flush=True)
         node.destroy_node()
         rclpy.try_shutdown()

@@ -78,3 +78,23 @@ def test_pty_round_trip_echo_adapter_and_disconnect(tmp_path: Path) -> None:
         with SerialTransport(link, 1_000_000, clock, echo=True) as t:
             t.write(p.ping(1))
             assert read_exact(t, 6, clock, 0.5) == p.status(1)
+
+
+@pytest.mark.parametrize("spin_s", [0.0, 0.0005], ids=["select", "spin"])
+def test_pty_read_with_and_without_spin_and_disconnect(tmp_path: Path, spin_s: float) -> None:
+    clock = SystemClock()
+    bus = ServoBusEmulator([1], random.Random(1), start_time=clock.monotonic())
+    server = PtyServer(bus, clock, link=str(tmp_path / "bus"))
+    with server, SerialTransport(server.path, 1_000_000, clock, spin_s=spin_s) as t:
+        for _ in range(20):  # one os.write per packet; the status back within the deadline
+            t.write(p.ping(1))
+            assert read_exact(t, 6, clock, 0.05) == bytes.fromhex("ff ff 01 02 00 fc")
+        start = time.monotonic()
+        assert t.read(8, 0.03) == b""  # an empty tty (VMIN=0) is not an EOF while spinning
+        assert 0.025 <= time.monotonic() - start < 0.3
+        server.disconnect()
+        with pytest.raises(TransportError):
+            for _ in range(100):
+                t.write(p.ping(1))
+                t.read(8, 0.01)
+        assert not t.is_open

@@ -155,7 +155,9 @@ def test_set_outputs_waits_bounded_and_other_callbacks_run(
     try:
         cli = client_node.create_client(SetBoardOutputs, "board/set_outputs")
         get_state = client_node.create_client(GetState, "board_link/get_state")
-        assert spin_until(executor, lambda: cli.service_is_ready() and get_state.service_is_ready(), 3.0)
+        assert spin_until(
+            executor, lambda: cli.service_is_ready() and get_state.service_is_ready(), 3.0
+        )
         with emulator.locked() as board:
             board.faults.mute = True  # firmware hung: no ACK will ever come
         t0 = time.monotonic()

@@ -212,7 +212,11 @@ def _command(goal: float) -> ServoCommands:
     return ServoCommands(
         commands=[
             ServoCommand(
-                id=4, mode=ServoCommand.MODE_JOINT, goal=goal, torque_limit=math.nan, torque_enable=True
+                id=4,
+                mode=ServoCommand.MODE_JOINT,
+                goal=goal,
+                torque_limit=math.nan,
+                torque_enable=True,
             )
         ]
     )

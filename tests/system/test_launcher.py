@@ -69,3 +69,34 @@ def test_profile_with_missing_keys_is_refused(tmp_path: Path) -> None:
     out = run(["--profile", str(bad)])
     assert out.returncode == 2
     assert "lacks executable, class" in out.stderr
+
+
+def test_process_that_never_gets_ready_is_a_clear_error(tmp_path: Path) -> None:
+    profile = tmp_path / "proc.yaml"
+    profile.write_text(
+        "nodes:\n"
+        "  - {name: monitor, package: hopper_control, executable: monitor,"
+        " class: 'hopper_control.monitor:MonitorNode'}\n"
+        "processes:\n"
+        f"  - name: quitter\n    command: [{sys.executable}, -c, 'print(\"nope\")']\n"
+        "    ready: '{run_dir}/never'\n",
+        encoding="utf-8",
+    )
+    out = run(["--profile", str(profile)])
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "process quitter exited with 0 before" in out.stderr
+    assert "[quitter] nope" in out.stdout  # the child's output is relayed, prefixed
+
+
+def test_process_entry_without_command_is_refused(tmp_path: Path) -> None:
+    profile = tmp_path / "bad_proc.yaml"
+    profile.write_text(
+        "nodes:\n"
+        "  - {name: monitor, package: hopper_control, executable: monitor,"
+        " class: 'hopper_control.monitor:MonitorNode'}\n"
+        "processes:\n  - name: x\n",
+        encoding="utf-8",
+    )
+    out = run(["--profile", str(profile)])
+    assert out.returncode == 2
+    assert "processes[0] needs a name and a non-empty command list" in out.stderr

@@ -26,6 +26,9 @@ import serial
 from hopper_core.errors import DeviceTimeoutError, TransportError
 from hopper_core.timebase import Clock
 
+#: Longest wait for a full output buffer to drain (pyserial's write_timeout for URL ports).
+WRITE_TIMEOUT_S = 1.0
+
 
 @runtime_checkable
 class Transport(Protocol):
@@ -110,6 +113,7 @@ class SerialTransport(TransportBase):
         rts_direction: bool = False,
         rts_tx_level: bool = True,
         echo_timeout_s: float = 0.05,
+        spin_s: float = 0.0,
     ) -> None:
         if not url:
             raise TransportError("empty serial port path/URL")
@@ -122,6 +126,10 @@ class SerialTransport(TransportBase):
         self.rts_direction = rts_direction
         self.rts_tx_level = rts_tx_level
         self.echo_timeout_s = echo_timeout_s
+        #: POSIX ports: poll without sleeping this long at the start of each read (0 = never).
+        #: A select() wake-up through a pty costs tens of microseconds, as much as the wire
+        #: time of a short packet at 1 Mbps; spinning trades CPU for that latency, bounded.
+        self.spin_s = max(0.0, float(spin_s))
         self._port: Any = None
         self._fd: int | None = None
         self.bytes_written = 0
@@ -143,7 +151,7 @@ class SerialTransport(TransportBase):
                 self.url,
                 baudrate=self._baudrate,
                 timeout=0.0,
-                write_timeout=1.0,
+                write_timeout=WRITE_TIMEOUT_S,
                 do_not_open=True,
             )
             if self.rts_direction:
@@ -169,6 +177,46 @@ class SerialTransport(TransportBase):
 
     def write(self, data: bytes) -> None:
         port = self._require()
+        fd = self._fd
+        if fd is not None and not self.rts_direction:
+            self._write_fd(fd, data)
+        else:
+            self._write_port(port, data)
+        self.bytes_written += len(data)
+        if self.echo:
+            try:
+                got = read_exact(self, len(data), self._clock, self.echo_timeout_s)
+            except DeviceTimeoutError as e:
+                raise TransportError(f"adapter echo missing on {self.url!r}: {e}") from e
+            if got != data:
+                raise TransportError(f"adapter echo differs (bus collision?) on {self.url!r}")
+
+    def _write_fd(self, fd: int, data: bytes) -> None:
+        """POSIX port: os.write straight away (one syscall for a whole packet, no pyserial)."""
+        view = memoryview(data)
+        deadline = -1.0
+        try:
+            while view:
+                try:
+                    n = os.write(fd, view)
+                except BlockingIOError:
+                    n = 0
+                view = view[n:]
+                if view:  # the output buffer is full: wait until it drains, bounded
+                    now = self._clock.monotonic()
+                    if deadline < 0.0:
+                        deadline = now + WRITE_TIMEOUT_S
+                    if now >= deadline:
+                        raise TransportError(f"write to {self.url!r} timed out")
+                    select.select([], [fd], [], deadline - now)
+        except TransportError:
+            self.close()
+            raise
+        except (OSError, ValueError) as e:
+            self.close()
+            raise TransportError(f"write to {self.url!r} failed: {e}") from e
+
+    def _write_port(self, port: Any, data: bytes) -> None:
         try:
             if self.rts_direction:
                 port.rts = self.rts_tx_level
@@ -179,14 +227,6 @@ class SerialTransport(TransportBase):
         except (serial.SerialException, OSError) as e:
             self.close()
             raise TransportError(f"write to {self.url!r} failed: {e}") from e
-        self.bytes_written += len(data)
-        if self.echo:
-            try:
-                got = read_exact(self, len(data), self._clock, self.echo_timeout_s)
-            except DeviceTimeoutError as e:
-                raise TransportError(f"adapter echo missing on {self.url!r}: {e}") from e
-            if got != data:
-                raise TransportError(f"adapter echo differs (bus collision?) on {self.url!r}")
 
     def read(self, max_bytes: int, timeout_s: float) -> bytes:
         port = self._require()
@@ -194,6 +234,11 @@ class SerialTransport(TransportBase):
         try:
             if fd is not None:
                 # POSIX port: select + os.read, no per-call termios reconfiguration
+                if self.spin_s > 0.0:
+                    data = self._spin_read(fd, max_bytes, min(self.spin_s, timeout_s))
+                    if data is not None:
+                        return data
+                    timeout_s -= self.spin_s
                 ready, _, _ = select.select([fd], [], [], max(0.0, timeout_s))
                 if not ready:
                     return b""
@@ -227,6 +272,22 @@ class SerialTransport(TransportBase):
             # TypeError/ValueError: pyserial/select on a vanished pty
             self.close()
             raise TransportError(f"read from {self.url!r} failed: {e}") from e
+
+    def _spin_read(self, fd: int, max_bytes: int, spin_s: float) -> bytes | None:
+        """Non-blocking reads until data arrives or ``spin_s`` passes (None: nothing yet)."""
+        end = self._clock.monotonic() + spin_s
+        while True:
+            try:
+                data = os.read(fd, max_bytes)
+            except BlockingIOError:
+                data = b""
+            # b"" is "nothing yet" here: a raw tty with VMIN=0 reads 0 bytes when empty (a
+            # hang-up shows as EIO, raised as OSError to the caller).
+            if data:
+                self.bytes_read += len(data)
+                return data
+            if self._clock.monotonic() >= end:
+                return None
 
     def discard_input(self) -> None:
         port = self._require()

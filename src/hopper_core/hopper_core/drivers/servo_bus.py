@@ -59,6 +59,9 @@ FAST_ADDR, FAST_LEN = 36, 6
 SLOW_ADDR, SLOW_LEN = 24, 24
 #: Pre-command check: RAM 24..35 (torque, compliance, goal, speed, accel/decel).
 CHECK_ADDR, CHECK_LEN = 24, 12
+# Plain ints for the per-transaction checks (IntFlag arithmetic costs microseconds each).
+_CHECKSUM_BIT = int(StatusError.CHECKSUM)
+_REFUSED_BITS = int(StatusError.RANGE | StatusError.INSTRUCTION)
 
 
 class Health(enum.IntEnum):
@@ -180,6 +183,7 @@ class ServoBusDriver:
         self._slow_cursor = 0
         self.last_error = ""
         self._baud = float(ct.baud_from_register(ct.baud_register_for(settings.baud)))
+        self._read_frames: dict[tuple[int, int, int], bytes] = {}
 
     # ----- public state ---------------------------------------------------------------------
     @property
@@ -350,12 +354,12 @@ class ServoBusDriver:
                 k.latency_last_s = latency
                 k.latency_max_s = max(k.latency_max_s, latency)
                 k.latency_sum_s += latency
-            if pkt.error & StatusError.CHECKSUM:
+            if pkt.code & _CHECKSUM_BIT:
                 self.counters.checksum_errors += 1
                 c.checksum_errors += 1
                 last = p.status_error_for(servo_id, pkt.error, "servo saw a corrupted request")
                 continue
-            if pkt.error & (StatusError.RANGE | StatusError.INSTRUCTION):
+            if pkt.code & _REFUSED_BITS:
                 self.counters.refused += 1
                 raise p.status_error_for(servo_id, pkt.error, f"request {frame.hex(' ')}")
             return pkt
@@ -394,7 +398,11 @@ class ServoBusDriver:
 
     def read(self, servo_id: int, address: int, length: int) -> tuple[bytes, int]:
         """READ; returns (data, status error byte)."""
-        pkt = self.transact(servo_id, p.read(servo_id, address, length), length)
+        key = (servo_id, address, length)
+        frame = self._read_frames.get(key)
+        if frame is None:  # the polls repeat a handful of requests: frame each once
+            frame = self._read_frames[key] = p.read(servo_id, address, length)
+        pkt = self.transact(servo_id, frame, length)
         assert pkt is not None
         return pkt.params, pkt.error
 

@@ -165,7 +165,7 @@ class HardwareWorker:
                     p.next_t = max(p.next_t + p.period_s, now)
                     try:
                         p.fn()
-                    except Exception as e:  # noqa: BLE001 - last guard: the thread must live
+                    except Exception as e:  # last guard: the thread must live
                         self.periodic_errors += 1
                         self._log(f"{self.name}: periodic task failed: {e!r}")
 
@@ -175,7 +175,7 @@ class HardwareWorker:
         self.jobs_run += 1
         try:
             fut.set_result(fn())
-        except BaseException as e:  # noqa: BLE001 - handed to the waiting caller
+        except BaseException as e:  # handed to the waiting caller
             fut.set_exception(e)
 
     def _finish(self, stop: _Stop) -> None:

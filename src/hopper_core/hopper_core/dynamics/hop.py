@@ -16,6 +16,7 @@ import numpy.typing as npt
 
 from hopper_core.dynamics.model import IX_G1, IX_X, IX_Z, ContactMode, HopperDynamics
 from hopper_core.dynamics.newmark import (
+    BallisticPath,
     EventRecord,
     IntegratorOptions,
     StepRecord,
@@ -27,6 +28,8 @@ from hopper_core.errors import ConfigError, DynamicsError
 from hopper_core.mechanism.linkage import (
     FLAT_FOOT_ANGLE,
     NQ,
+    ROW_B,
+    ROW_P,
     ROW_TIP,
     ROW_TOE,
     Linkage,
@@ -211,31 +214,45 @@ def initial_record(dyn: HopperDynamics, params: HopperParams, charge: float) -> 
 
 def _series(dyn: HopperDynamics, traj: Trajectory) -> TakeoffSeries:
     link = dyn.linkage
-    steps = [s for s in traj.steps if not s.mode.airborne] or traj.steps[:1]
-    t = np.array([s.t for s in steps])
-    f = np.array([s.forces for s in steps])
-    q = np.array([s.q for s in steps])
-    v = np.array([s.v for s in steps])
-    a = np.array([s.a for s in steps])
+    all_modes = traj.modes
+    keep = np.array([not m.airborne for m in all_modes], dtype=bool)
+    if not keep.any():
+        keep[:1] = True
+    modes = [m for m, k in zip(all_modes, keep, strict=True) if k]
+    t = traj.t[keep]
+    f = traj.forces[keep]
+    q = traj.q[keep]
+    v = traj.v[keep]
+    a = traj.a[keep]
     fn = f[:, 0]
     s1 = np.where(fn > 0.0, f[:, 2] / np.where(fn > 0.0, fn, 1.0), 0.0)
-    spring = np.array([link.spring_force(x) for x in q])
-    com4 = np.empty((len(steps), 2))
-    vel4 = np.empty((len(steps), 2))
-    acc4 = np.empty((len(steps), 2))
-    kin = np.empty(len(steps))
-    grav = np.empty(len(steps))
-    ela = np.empty(len(steps))
-    for i, (qi, vi, ai) in enumerate(zip(q, v, a, strict=True)):
-        Jx, Jz = link.body_jacobians(qi)
-        com4[i] = link.points(qi)["com4"]
-        vel4[i] = (Jx[3] @ vi, Jz[3] @ vi)
-        ang = qi[:6] + link.phase[3]
-        cc = link.amp[3] * np.cos(ang)
-        ss = link.amp[3] * np.sin(ang)
-        w2 = vi[:6] ** 2
-        acc4[i] = (Jx[3] @ ai - cc @ w2, Jz[3] @ ai - ss @ w2)
-        kin[i], grav[i], ela[i] = dyn.energy(qi, vi)
+    # Every point-table row at every step at once: (n, row, bar) terms.
+    ang = q[:, None, :6] + link.phase[None, :, :]
+    cc = link.amp[None, :, :] * np.cos(ang)
+    ss = link.amp[None, :, :] * np.sin(ang)
+    xs = q[:, 6, None] + cc.sum(axis=2)
+    zs = q[:, 7, None] + ss.sum(axis=2)
+    spring_len = np.hypot(xs[:, ROW_B] - xs[:, ROW_P], zs[:, ROW_B] - zs[:, ROW_P])
+    stretch = np.maximum(spring_len - link.spring_l0_m, 0.0)
+    spring = link.spring_k_npm * stretch
+    # Body-COM velocities: ẋ_i = ẋH − Σ_k S_ik γ̇_k, ż_i = żH + Σ_k C_ik γ̇_k.
+    w = v[:, None, :6]
+    vx = v[:, 6, None] - (ss[:, :6] * w).sum(axis=2)
+    vz = v[:, 7, None] + (cc[:, :6] * w).sum(axis=2)
+    com4 = np.stack([xs[:, 3], zs[:, 3]], axis=1)
+    vel4 = np.stack([vx[:, 3], vz[:, 3]], axis=1)
+    w2 = v[:, :6] ** 2
+    acc4 = np.stack(
+        [
+            a[:, 6] - (ss[:, 3] * a[:, :6]).sum(axis=1) - (cc[:, 3] * w2).sum(axis=1),
+            a[:, 7] + (cc[:, 3] * a[:, :6]).sum(axis=1) - (ss[:, 3] * w2).sum(axis=1),
+        ],
+        axis=1,
+    )
+    mass = link.mass
+    kin = 0.5 * ((vx * vx + vz * vz) @ mass + (v[:, :6] ** 2) @ link.inertia)
+    grav = dyn.gravity * (zs[:, :6] @ mass)
+    ela = 0.5 * link.spring_k_npm * stretch * stretch
     power = f[:, 1] * v[:, IX_X]
     work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))])
     return TakeoffSeries(
@@ -254,7 +271,7 @@ def _series(dyn: HopperDynamics, traj: Trajectory) -> TakeoffSeries:
         gravitational=grav,
         elastic=ela,
         friction_work=work,
-        modes=tuple(s.mode.name for s in steps),
+        modes=tuple(m.name for m in modes),
         poses=q,
     )
 
@@ -294,15 +311,6 @@ def _flight_and_landing(
     # projection that leaves every constraint untouched.
     c0 = link.com(liftoff.q)
     v0 = link.com_jacobian(liftoff.q) @ liftoff.v
-    g_vec = np.array([0.0, -dyn.gravity])
-
-    def on_ballistic(rec: StepRecord) -> StepRecord:
-        dt = rec.t - liftoff.t
-        q = rec.q.copy()
-        v = rec.v.copy()
-        q[IX_X : IX_Z + 1] += c0 + v0 * dt + 0.5 * g_vec * dt * dt - link.com(q)
-        v[IX_X : IX_Z + 1] += v0 + g_vec * dt - link.com_jacobian(q) @ v
-        return StepRecord(rec.t, q, v, rec.a, rec.forces, rec.mode)
 
     end, kind, traj = run_phase(
         dyn,
@@ -311,12 +319,12 @@ def _flight_and_landing(
         lambda k: k == "touchdown",
         t_max_s=liftoff.t + 60.0,
         trajectory=traj,
-        correct=on_ballistic,
+        ballistic=BallisticPath(c0, v0, liftoff.t),
     )
     if kind != "touchdown":
         raise DynamicsError("no touchdown within 60 s of flight")
-    flight_t = np.array([s.t for s in traj.steps])
-    flight_com = np.array([link.com(s.q) for s in traj.steps])
+    flight_t = traj.t
+    flight_com = link.coms(traj.q)
     q, v = end.q, end.v
     heel_z = float(q[IX_Z])
     toe = link.point_xy(q, ROW_TOE)
@@ -421,7 +429,7 @@ def simulate_hop(  # noqa: PLR0917
     if flight:
         landing, res_f = _flight_and_landing(dyn, lift, opts)
         residual = max(residual, res_f)
-    n_steps = len(traj.steps)
+    n_steps = len(traj)
     return HopResult(
         charge=charge,
         gravity_mps2=gravity,

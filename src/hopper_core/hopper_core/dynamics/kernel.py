@@ -51,10 +51,11 @@ NQ = 8
 N_ROWS = 10  #: point-table rows packed: the six COMs, B, P, loop, toe
 R_B, R_P, R_LOOP, R_TOE = 6, 7, 8, 9
 
-# Layout of the packed parameter vector.
-P_AMP = 0
-P_PHASE = P_AMP + N_ROWS * 6
-P_MASS = P_PHASE + N_ROWS * 6
+# Layout of the packed parameter vector: each point-table term A e^{i(γ_k + φ)} is stored as
+# (A cos φ, A sin φ), so an evaluation needs 6 cos/sin pairs instead of one per term.
+P_CA = 0
+P_SA = P_CA + N_ROWS * 6
+P_MASS = P_SA + N_ROWS * 6
 P_IDIAG = P_MASS + 6
 P_GEAR = P_IDIAG + NQ
 P_GEAR_RHS = P_GEAR + 2 * NQ
@@ -73,7 +74,6 @@ STATUS_PROJECTION = 3  #: the position projection did not converge
 #: Newton workspace ``meta`` entries: Jacobians valid, their mode code, h of the LU, statistics.
 NEWTON_META = 6
 M_VALID, M_MODE, M_H, M_REFRESH, M_THETA, M_ITER = 0, 1, 2, 3, 4, 5
-THETA_REFRESH = 1e-3  #: contraction rate above which the reused Jacobians are refreshed
 
 
 def pack_parameters(  # noqa: PLR0917
@@ -90,8 +90,8 @@ def pack_parameters(  # noqa: PLR0917
 ) -> FloatArray:
     """The packed parameter vector of one model (SI units); ``amp``/``phase`` are (≥10, 6)."""
     P = np.zeros(P_SIZE)
-    P[P_AMP:P_PHASE] = amp[:N_ROWS].ravel()
-    P[P_PHASE:P_MASS] = phase[:N_ROWS].ravel()
+    P[P_CA:P_SA] = (amp[:N_ROWS] * np.cos(phase[:N_ROWS])).ravel()
+    P[P_SA:P_MASS] = (amp[:N_ROWS] * np.sin(phase[:N_ROWS])).ravel()
     P[P_MASS:P_IDIAG] = mass
     P[P_IDIAG : P_IDIAG + 6] = inertia
     P[P_GEAR:P_GEAR_RHS] = gear_rows.ravel()
@@ -182,6 +182,16 @@ def _lu_solve(A: FloatArray, piv: IntArray, b: FloatArray, n: int) -> None:
 
 # --- the index-1 evaluation ----------------------------------------------------------------
 @_jit
+def _term(angle: float, P: FloatArray, row: int, k: int) -> tuple[float, float]:
+    """(x, z) of the bar-k term of point-table row ``row`` at γ_k = ``angle``."""
+    ca = P[P_CA + 6 * row + k]
+    sa = P[P_SA + 6 * row + k]
+    c = math.cos(angle)
+    s = math.sin(angle)
+    return ca * c - sa * s, sa * c + ca * s
+
+
+@_jit
 def _ground_rows(airborne: int, flat: int, stick: int, rows: IntArray) -> int:
     """Coordinates held by the ground in multiplier order (zH, xH, γ1); returns their count."""
     if airborne:
@@ -199,7 +209,7 @@ def _ground_rows(airborne: int, flat: int, stick: int, rows: IntArray) -> int:
 
 
 @_jit
-def _index1_into(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
+def _index1_into(  # noqa: PLR0917
     q: FloatArray,
     v: FloatArray,
     P: FloatArray,
@@ -210,20 +220,29 @@ def _index1_into(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
     acc: FloatArray,
     forces: FloatArray,
 ) -> bool:
-    """Accelerations (8) and ground forces [Fn, Ft, τ] at (q, q̇): the fused index-1 solve."""
+    """Accelerations (8) and ground forces [Fn, Ft, τ] at (q, q̇): the fused index-1 solve.
+
+    The ground rows are selectors (q̈_r = 0 for each held coordinate r), so they are condensed
+    out before the solve: the unknowns are the free accelerations and the four internal
+    multipliers (9 to 12 of them instead of 12 to 15), and each ground force is read back
+    from its held coordinate's equation. With sliding friction the xH equation carries
+    σ μd Fn, and Fn is substituted from the zH equation. The result equals the full
+    :meth:`HopperDynamics.solve_numpy` system to round-off.
+    """
     C = np.empty((9, 6))
     S = np.empty((9, 6))
-    for r in range(9):
-        for k in range(6):
-            ang = q[k] + P[P_PHASE + 6 * r + k]
-            amp = P[P_AMP + 6 * r + k]
-            C[r, k] = amp * math.cos(ang)
-            S[r, k] = amp * math.sin(ang)
-    rows = np.empty(3, dtype=np.int64)
-    ng = _ground_rows(airborne, flat, stick, rows)
-    n = NQ + 4 + ng
-    K = np.zeros((n, n))
-    rhs = np.zeros(n)
+    for k in range(6):
+        ck = math.cos(q[k])
+        sk = math.sin(q[k])
+        for r in range(9):
+            ca = P[P_CA + 6 * r + k]
+            sa = P[P_SA + 6 * r + k]
+            C[r, k] = ca * ck - sa * sk
+            S[r, k] = sa * ck + ca * sk
+    M = np.empty((NQ, NQ))
+    Qf = np.empty(NQ)
+    Ci = np.zeros((4, NQ))
+    gam = np.empty(4)
     w2 = np.empty(6)
     for k in range(6):
         w2[k] = v[k] * v[k]
@@ -236,9 +255,9 @@ def _index1_into(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
             for i in range(6):
                 m = P[P_MASS + i]
                 s += m * (S[i, j] * S[i, k] + C[i, j] * C[i, k])
-            K[j, k] = s
-            K[k, j] = s
-        K[j, j] += P[P_IDIAG + j]
+            M[j, k] = s
+            M[k, j] = s
+        M[j, j] += P[P_IDIAG + j]
     for k in range(6):
         cx = 0.0
         cz = 0.0
@@ -246,13 +265,15 @@ def _index1_into(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
             m = P[P_MASS + i]
             cx -= m * S[i, k]
             cz += m * C[i, k]
-        K[k, 6] = cx
-        K[6, k] = cx
-        K[k, 7] = cz
-        K[7, k] = cz
-        rhs[k] = -g * cz
-    K[6, 6] = mtot + P[P_IDIAG + 6]
-    K[7, 7] = mtot + P[P_IDIAG + 7]
+        M[k, 6] = cx
+        M[6, k] = cx
+        M[k, 7] = cz
+        M[7, k] = cz
+        Qf[k] = -g * cz
+    M[6, 6] = mtot + P[P_IDIAG + 6]
+    M[7, 7] = mtot + P[P_IDIAG + 7]
+    M[6, 7] = 0.0
+    M[7, 6] = 0.0
     # Velocity-product accelerations of the COMs, b = −Σ_k (C, S)[:, k] γ̇_k², as forces.
     sx = 0.0
     sz = 0.0
@@ -268,9 +289,9 @@ def _index1_into(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
         sx += mbx
         sz += mbz
         for j in range(6):
-            rhs[j] += S[i, j] * mbx - C[i, j] * mbz
-    rhs[6] = -sx
-    rhs[7] = -sz - g * mtot
+            Qf[j] += S[i, j] * mbx - C[i, j] * mbz
+    Qf[6] = -sx
+    Qf[7] = -sz - g * mtot
     # Springs between B and P (tension only).
     dx = 0.0
     dz = 0.0
@@ -283,50 +304,92 @@ def _index1_into(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
         force = P[P_K] * stretch
         for k in range(6):
             dL = (dx * (S[R_P, k] - S[R_B, k]) + dz * (C[R_B, k] - C[R_P, k])) / length
-            rhs[k] -= force * dL
-    # Constraint rows: loop closure, gears, ground; K[:8, 8:] = −(rows)ᵀ.
+            Qf[k] -= force * dL
+    # Internal constraint rows (loop closure, gears) and their velocity-product terms.
     cl_w2 = 0.0
     sl_w2 = 0.0
     for k in range(6):
-        K[NQ, k] = -S[R_LOOP, k]
-        K[NQ + 1, k] = C[R_LOOP, k]
-        K[k, NQ] = S[R_LOOP, k]
-        K[k, NQ + 1] = -C[R_LOOP, k]
+        Ci[0, k] = -S[R_LOOP, k]
+        Ci[1, k] = C[R_LOOP, k]
         cl_w2 += C[R_LOOP, k] * w2[k]
         sl_w2 += S[R_LOOP, k] * w2[k]
-    rhs[NQ] = cl_w2
-    rhs[NQ + 1] = sl_w2
     for r in range(2):
         for k in range(NQ):
-            gv = P[P_GEAR + NQ * r + k]
-            K[NQ + 2 + r, k] = gv
-            K[k, NQ + 2 + r] = -gv
-    for i in range(ng):
-        K[NQ + 4 + i, rows[i]] = 1.0
-        K[rows[i], NQ + 4 + i] = -1.0
+            Ci[2 + r, k] = P[P_GEAR + NQ * r + k]
+    gam[0] = cl_w2
+    gam[1] = sl_w2
+    gam[2] = 0.0
+    gam[3] = 0.0
+    # Condense the ground rows: held coordinates have q̈ = 0.
+    held = np.zeros(NQ, dtype=np.bool_)
+    if not airborne:
+        held[7] = True
+        if stick:
+            held[6] = True
+        if flat:
+            held[0] = True
+    free = np.empty(NQ, dtype=np.int64)
+    nf = 0
+    for k in range(NQ):
+        if not held[k]:
+            free[nf] = k
+            nf += 1
     mu_d = P[P_MU_D]
-    if not airborne and not stick:
-        # Sliding friction Ft = −σ μd Fn on the xH equation, Fn being the zH multiplier.
-        K[6, NQ + 4] += sigma * mu_d
+    slide = (not airborne) and (not stick)
+    fr = sigma * mu_d  # xH row gains fr × (zH row) while sliding
+    n = nf + 4
+    K = np.empty((n, n))
+    rhs = np.empty(n)
+    for a in range(nf):
+        j = free[a]
+        for b in range(nf):
+            K[a, b] = M[j, free[b]]
+        for i in range(4):
+            K[a, nf + i] = -Ci[i, j]
+        rhs[a] = Qf[j]
+        if slide and j == 6:
+            for b in range(nf):
+                K[a, b] += fr * M[7, free[b]]
+            for i in range(4):
+                K[a, nf + i] -= fr * Ci[i, 7]
+            rhs[a] += fr * Qf[7]
+    for i in range(4):
+        for b in range(nf):
+            K[nf + i, b] = Ci[i, free[b]]
+        for b in range(4):
+            K[nf + i, nf + b] = 0.0
+        rhs[nf + i] = gam[i]
     if not _solve_inplace(K, rhs, n):
         return False
     for k in range(NQ):
-        acc[k] = rhs[k]
+        acc[k] = 0.0
+    for a in range(nf):
+        acc[free[a]] = rhs[a]
     forces[0] = 0.0
     forces[1] = 0.0
     forces[2] = 0.0
-    if ng > 0:
-        forces[0] = rhs[NQ + 4]
-        if stick:
-            forces[1] = rhs[NQ + 5]
-        else:
-            forces[1] = -sigma * mu_d * rhs[NQ + 4]
-        if flat:
-            forces[2] = rhs[n - 1]
+    if not airborne:
+        # A held coordinate's equation gives its ground force: λ_r = (M q̈ − Ciᵀ λ − Q)_r.
+        for r in range(NQ):
+            if not held[r]:
+                continue
+            s = -Qf[r]
+            for a in range(nf):
+                s += M[r, free[a]] * rhs[a]
+            for i in range(4):
+                s -= Ci[i, r] * rhs[nf + i]
+            if r == 7:
+                forces[0] = s
+            elif r == 6:
+                forces[1] = s
+            else:
+                forces[2] = s
+        if slide:
+            forces[1] = -sigma * mu_d * forces[0]
+    ok = True
     for k in range(NQ):
-        if not math.isfinite(acc[k]):
-            return False
-    return True
+        ok = ok and math.isfinite(acc[k])
+    return ok
 
 
 @_jit
@@ -358,10 +421,7 @@ def _constraints(  # noqa: PLR0917
         Cm[0, k] = 0.0
         Cm[1, k] = 0.0
     for k in range(6):
-        ang = q[k] + P[P_PHASE + 6 * R_LOOP + k]
-        amp = P[P_AMP + 6 * R_LOOP + k]
-        c = amp * math.cos(ang)
-        s = amp * math.sin(ang)
+        c, s = _term(q[k], P, R_LOOP, k)
         px += c
         pz += s
         Cm[0, k] = -s
@@ -561,6 +621,7 @@ def newmark_step_kernel(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
     x_stick: float,
     tol: float,
     max_iter: int,
+    theta_refresh: float,
     jq: FloatArray,
     jv: FloatArray,
     W: FloatArray,
@@ -638,7 +699,7 @@ def newmark_step_kernel(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
             if theta < 1.0 and theta / (1.0 - theta) * norm <= scale:
                 converged = True
                 break
-            if theta > THETA_REFRESH and not fresh:
+            if theta > theta_refresh and not fresh:
                 # The reused Jacobians went stale: refresh at the next iterate.
                 meta[M_VALID] = 0.0
         norm_prev = norm
@@ -679,10 +740,9 @@ def ballistic_shift(  # noqa: PLR0917
         xi = 0.0
         zi = 0.0
         for k in range(6):
-            ang = q[k] + P[P_PHASE + 6 * i + k]
-            amp = P[P_AMP + 6 * i + k]
-            xi += amp * math.cos(ang)
-            zi += amp * math.sin(ang)
+            c, s = _term(q[k], P, i, k)
+            xi += c
+            zi += s
         cx += m * (q[6] + xi)
         cz += m * (q[7] + zi)
     qs[6] += c0[0] + v0[0] * dt - cx / mtot
@@ -693,11 +753,10 @@ def ballistic_shift(  # noqa: PLR0917
         jx = 0.0
         jz = 0.0
         for i in range(6):
-            ang = qs[k] + P[P_PHASE + 6 * i + k]
-            amp = P[P_AMP + 6 * i + k]
+            c, s = _term(qs[k], P, i, k)
             m = P[P_MASS + i]
-            jx -= m * amp * math.sin(ang)
-            jz += m * amp * math.cos(ang)
+            jx -= m * s
+            jz += m * c
         vx += jx * v[k]
         vz += jz * v[k]
     vs[6] += v0[0] - vx / mtot
@@ -710,5 +769,268 @@ def toe_height(q: FloatArray, P: FloatArray) -> float:
     """z of the toe (m)."""
     z = q[7]
     for k in range(6):
-        z += P[P_AMP + 6 * R_TOE + k] * math.sin(q[k] + P[P_PHASE + 6 * R_TOE + k])
+        z += _term(q[k], P, R_TOE, k)[1]
     return z
+
+
+# --- one phase: steps, event detection and location ----------------------------------------
+EV_LIFTOFF, EV_TILT, EV_TOE_DOWN, EV_SLIP, EV_STICK, EV_TOUCHDOWN = 0, 1, 2, 3, 4, 5
+#: Event names by code, in the order the mode lists them.
+EVENT_NAMES = ("liftoff", "tilt", "toe_down", "slip", "stick", "touchdown")
+
+PHASE_EVENT = 0  #: a crossing was located; the last stored row is the record at the event
+PHASE_TIMEOUT = 1  #: reached t_max; the last stored row is the final record
+PHASE_FULL = 2  #: the output buffer is full; continue from its last row
+PHASE_MAX_STEPS = 3
+PHASE_NONFINITE = 4
+PHASE_RESIDUAL = 5  #: the constraint residual exceeded its limit at the last stored row
+PHASE_STEP_ERROR = 6  #: newmark_step_kernel failed; its status is returned in ``kind``
+
+#: Integer settings of :func:`advance_phase` (``mode``): airborne, flat, stick, sigma, ballistic.
+MODE_SIZE = 5
+#: Float settings (``setting``): x_stick, h, t_max, mu_s, event_tol, iteration tol,
+#: residual limit, the ballistic path (c0 (2), v0 (2), its start time), Newton refresh rate.
+SET_SIZE = 13
+
+
+@_jit
+def _event_functions(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    forces: FloatArray,
+    P: FloatArray,
+    mode: IntArray,
+    mu_s: float,
+    g: FloatArray,
+    codes: IntArray,
+) -> int:
+    """Event functions (> 0 while the mode is valid) into ``g``, their codes into ``codes``."""
+    airborne, flat, stick, sigma = mode[0], mode[1], mode[2], mode[3]
+    if airborne:
+        g[0] = min(q[7], toe_height(q, P))
+        codes[0] = EV_TOUCHDOWN
+        return 1
+    g[0] = forces[0]
+    codes[0] = EV_LIFTOFF
+    n = 1
+    if flat:
+        g[n] = forces[2]
+        codes[n] = EV_TILT
+    else:
+        g[n] = q[0]
+        codes[n] = EV_TOE_DOWN
+    n += 1
+    if stick:
+        g[n] = mu_s * forces[0] - abs(forces[1])
+        codes[n] = EV_SLIP
+        n += 1
+    elif mu_s > 0.0 or P[P_MU_D] > 0.0:
+        g[n] = sigma * v[6]
+        codes[n] = EV_STICK
+        n += 1
+    return n
+
+
+@_jit
+def _trial_step(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    guess: FloatArray,
+    h: float,
+    t_start: float,
+    P: FloatArray,
+    mode: IntArray,
+    setting: FloatArray,
+    max_iter: int,
+    jq: FloatArray,
+    jv: FloatArray,
+    W: FloatArray,
+    piv: IntArray,
+    meta: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, int]:
+    """A Newmark step, then the flight's ballistic translation when ``mode[4]`` is set."""
+    q1, v1, a1, f1, n_eval, status, _ = newmark_step_kernel(
+        q,
+        v,
+        a,
+        guess,
+        h,
+        P,
+        mode[0],
+        mode[1],
+        mode[2],
+        mode[3],
+        setting[0],
+        setting[5],
+        max_iter,
+        setting[12],
+        jq,
+        jv,
+        W,
+        piv,
+        meta,
+    )
+    if status == STATUS_OK and mode[4]:
+        q1, v1 = ballistic_shift(q1, v1, P, setting[7:9], setting[9:11], t_start + h - setting[11])
+    return q1, v1, a1, f1, n_eval, status
+
+
+@_jit
+def advance_phase(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
+    t0: float,
+    q0: FloatArray,
+    v0: FloatArray,
+    a0: FloatArray,
+    f0: FloatArray,
+    a_prev0: FloatArray,
+    has_prev: bool,
+    P: FloatArray,
+    mode: IntArray,
+    setting: FloatArray,
+    max_iter: int,
+    max_steps: int,
+    jq: FloatArray,
+    jv: FloatArray,
+    W: FloatArray,
+    piv: IntArray,
+    meta: FloatArray,
+    T: FloatArray,
+    Q: FloatArray,
+    V: FloatArray,
+    A: FloatArray,
+    Fo: FloatArray,
+    stats: FloatArray,
+) -> tuple[int, int, int, FloatArray]:
+    """Step one contact mode from (t0, q0, q̇0, q̈0, forces0) until a mode event.
+
+    Accepted steps go into rows of T, Q, V, A, Fo (the start record is not stored). On a
+    crossing the earliest event is located by Illinois regula falsi on the step size, to
+    ``setting[4]`` seconds, and its record is stored last. Returns (rows stored, status, event
+    code or step status, q̈ of the row before the last, for the next step's predictor).
+    ``stats`` accumulates [evaluations, steps, max residual].
+    """
+    h = setting[1]
+    t_max = setting[2]
+    mu_s = setting[3]
+    ev_tol = setting[4]
+    res_limit = setting[6]
+    cap = T.shape[0]
+    g_prev = np.empty(3)
+    codes = np.empty(3, dtype=np.int64)
+    g_new = np.empty(3)
+    codes_new = np.empty(3, dtype=np.int64)
+    g_try = np.empty(3)
+    codes_try = np.empty(3, dtype=np.int64)
+    n_ev = _event_functions(q0, v0, f0, P, mode, mu_s, g_prev, codes)
+    t = t0
+    q = q0.copy()
+    v = v0.copy()
+    a = a0.copy()
+    a_prev = a_prev0.copy()
+    prev_ok = has_prev
+    guess = np.empty(NQ)
+    n = 0
+    for _ in range(max_steps):
+        if t >= t_max:
+            return n, PHASE_TIMEOUT, 0, a_prev
+        if n >= cap - 1:
+            return n, PHASE_FULL, 0, a_prev
+        for k in range(NQ):
+            guess[k] = 2.0 * a[k] - a_prev[k] if prev_ok else a[k]
+        q1, v1, a1, f1, n_eval, status = _trial_step(
+            q, v, a, guess, h, t, P, mode, setting, max_iter, jq, jv, W, piv, meta
+        )
+        stats[0] += n_eval
+        stats[1] += 1.0
+        if status != STATUS_OK:
+            return n, PHASE_STEP_ERROR, status, a_prev
+        finite = True
+        for k in range(NQ):
+            if not (math.isfinite(q1[k]) and math.isfinite(v1[k])):
+                finite = False
+        if not finite:
+            return n, PHASE_NONFINITE, 0, a_prev
+        _event_functions(q1, v1, f1, P, mode, mu_s, g_new, codes_new)
+        any_cross = False
+        for i in range(n_ev):
+            if g_prev[i] > 0.0 and g_new[i] < 0.0:
+                any_cross = True
+        if any_cross:
+            best_h = h
+            best_kind = -1
+            best_is_new = True
+            bq, bv, ba, bf = q1, v1, a1, f1
+            for i in range(n_ev):
+                if not (g_prev[i] > 0.0 and g_new[i] < 0.0):
+                    continue
+                if best_kind < 0:
+                    best_kind = codes[i]
+                lo = 0.0
+                hi = h
+                g_lo = g_prev[i]
+                g_hi = g_new[i]
+                hq, hv, ha, hf = q1, v1, a1, f1
+                side = 0
+                while hi - lo > ev_tol:
+                    hs = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
+                    if not lo < hs < hi:
+                        hs = 0.5 * (lo + hi)
+                    tq, tv, ta, tf, n_eval, status = _trial_step(
+                        q, v, a, a, hs, t, P, mode, setting, max_iter, jq, jv, W, piv, meta
+                    )
+                    stats[0] += n_eval
+                    if status != STATUS_OK:
+                        return n, PHASE_STEP_ERROR, status, a_prev
+                    _event_functions(tq, tv, tf, P, mode, mu_s, g_try, codes_try)
+                    gv = g_try[i]
+                    if gv < 0.0:
+                        hi, g_hi = hs, gv
+                        hq, hv, ha, hf = tq, tv, ta, tf
+                        if side == -1:
+                            g_lo *= 0.5
+                        side = -1
+                    else:
+                        lo, g_lo = hs, gv
+                        if side == 1:
+                            g_hi *= 0.5
+                        side = 1
+                    if gv == 0.0 or abs(gv) < 1e-13:
+                        hi = hs
+                        hq, hv, ha, hf = tq, tv, ta, tf
+                        break
+                close = abs(hi - best_h) <= 1e-9 * max(abs(hi), abs(best_h))
+                if hi < best_h or (close and best_is_new):
+                    best_h, best_kind, best_is_new = hi, codes[i], False
+                    bq, bv, ba, bf = hq, hv, ha, hf
+            T[n] = t + best_h
+            Q[n] = bq
+            V[n] = bv
+            A[n] = ba
+            Fo[n] = bf
+            r = constraint_residual_max(bq, P, mode[0], mode[1], mode[2], setting[0])
+            stats[2] = max(stats[2], r)
+            n += 1
+            for k in range(NQ):
+                a_prev[k] = a[k]
+            if not r <= res_limit:
+                return n, PHASE_RESIDUAL, 0, a_prev
+            return n, PHASE_EVENT, best_kind, a_prev
+        for k in range(NQ):
+            a_prev[k] = a[k]
+        prev_ok = True
+        t = t + h
+        q, v, a = q1, v1, a1
+        T[n] = t
+        Q[n] = q1
+        V[n] = v1
+        A[n] = a1
+        Fo[n] = f1
+        n += 1
+        r = constraint_residual_max(q1, P, mode[0], mode[1], mode[2], setting[0])
+        stats[2] = max(stats[2], r)
+        if not r <= res_limit:
+            return n, PHASE_RESIDUAL, 0, a_prev
+        for i in range(n_ev):
+            g_prev[i] = g_new[i]
+    return n, PHASE_MAX_STEPS, 0, a_prev

@@ -15,18 +15,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
+from hopper_core.dynamics import kernel
 from hopper_core.dynamics.model import FLIGHT, IX_G1, IX_X, IX_Z, ContactMode, HopperDynamics
 from hopper_core.errors import DivergenceError, DynamicsError
-from hopper_core.mechanism.linkage import FLAT_FOOT_ANGLE, NQ, ROW_TOE
+from hopper_core.mechanism.linkage import FLAT_FOOT_ANGLE, NQ
 
 __all__ = [
+    "BallisticPath",
     "EventRecord",
     "IntegratorOptions",
+    "NewtonWorkspace",
     "StepRecord",
     "Trajectory",
     "event_values",
@@ -40,7 +43,11 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass(frozen=True)
 class IntegratorOptions:
-    """Step size (s), iteration tolerance (relative on q̈), event tolerance (s), limits."""
+    """Step size (s), iteration tolerance (relative on q̈), event tolerance (s), limits.
+
+    ``newton_refresh_theta``: the modified Newton iteration recomputes its reused Jacobians
+    when its measured contraction rate exceeds this.
+    """
 
     step_s: float = 2.5e-4
     flight_step_s: float = 1e-3
@@ -49,6 +56,7 @@ class IntegratorOptions:
     event_tol_s: float = 1e-11
     max_steps: int = 200_000
     residual_limit: float = 1e-8
+    newton_refresh_theta: float = 1e-3
 
 
 @dataclass
@@ -73,15 +81,136 @@ class EventRecord:
     after: str
 
 
-@dataclass
-class Trajectory:
-    """Accepted steps of one phase, its events and the largest constraint residual."""
+@dataclass(frozen=True)
+class BallisticPath:
+    """The flight COM's closed form: c(t) = c0 + v0 (t − t0) + ½ g (t − t0)², g = (0, −g)."""
 
-    steps: list[StepRecord] = field(default_factory=list)
-    events: list[EventRecord] = field(default_factory=list)
-    residual_max: float = 0.0
-    iterations: int = 0
-    evaluations: int = 0
+    c0: FloatArray
+    v0: FloatArray
+    t0: float
+
+
+class Trajectory:
+    """Accepted steps of one phase (stored as arrays), its events and the largest residual.
+
+    Rows are the start record, every accepted step, each located event record and the record
+    after each transition, in time order. ``steps`` builds :class:`StepRecord` objects on
+    demand; the array properties are what the hot paths use.
+    """
+
+    def __init__(self) -> None:
+        self.events: list[EventRecord] = []
+        self.residual_max = 0.0
+        self.iterations = 0
+        self.evaluations = 0
+        self._chunks: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
+        self._chunk_modes: list[ContactMode] = []
+        self._cache: tuple[FloatArray, ...] | None = None
+        self._n = 0
+
+    def __len__(self) -> int:
+        return self._n
+
+    def append(self, rec: StepRecord) -> None:
+        """Add one record."""
+        self.extend(
+            np.array([rec.t]),
+            rec.q[None, :],
+            rec.v[None, :],
+            rec.a[None, :],
+            rec.forces[None, :],
+            rec.mode,
+        )
+
+    def extend(  # noqa: PLR0917
+        self,
+        t: FloatArray,
+        q: FloatArray,
+        v: FloatArray,
+        a: FloatArray,
+        forces: FloatArray,
+        mode: ContactMode,
+    ) -> None:
+        """Add rows (copied) that share one contact mode."""
+        self._chunks.append((t.copy(), q.copy(), v.copy(), a.copy(), forces.copy()))
+        self._chunk_modes.append(mode)
+        self._n += len(t)
+        self._cache = None
+
+    def _arrays(self) -> tuple[FloatArray, ...]:
+        if self._cache is None:
+            if self._chunks:
+                self._cache = tuple(np.concatenate([c[i] for c in self._chunks]) for i in range(5))
+            else:
+                self._cache = (np.zeros(0),) + tuple(np.zeros((0, n)) for n in (NQ, NQ, NQ, 3))
+        return self._cache
+
+    @property
+    def t(self) -> FloatArray:
+        """Times (s), shape (n,)."""
+        return self._arrays()[0]
+
+    @property
+    def q(self) -> FloatArray:
+        """Coordinates, shape (n, 8)."""
+        return self._arrays()[1]
+
+    @property
+    def v(self) -> FloatArray:
+        """Velocities, shape (n, 8)."""
+        return self._arrays()[2]
+
+    @property
+    def a(self) -> FloatArray:
+        """Accelerations, shape (n, 8)."""
+        return self._arrays()[3]
+
+    @property
+    def forces(self) -> FloatArray:
+        """Ground forces [Fn, Ft, τ] (N, N, N·m), shape (n, 3)."""
+        return self._arrays()[4]
+
+    @property
+    def modes(self) -> list[ContactMode]:
+        """The contact mode of each row."""
+        out: list[ContactMode] = []
+        for chunk, mode in zip(self._chunks, self._chunk_modes, strict=True):
+            out += [mode] * len(chunk[0])
+        return out
+
+    @property
+    def steps(self) -> list[StepRecord]:
+        """Every row as a :class:`StepRecord` (built on demand)."""
+        t, q, v, a, f = self._arrays()
+        return [
+            StepRecord(float(t[i]), q[i], v[i], a[i], f[i], m) for i, m in enumerate(self.modes)
+        ]
+
+
+class NewtonWorkspace:
+    """The reused state of the modified Newton iteration of one phase (see ``kernel``).
+
+    Holds ∂a/∂q, ∂a/∂q̇, the LU of the iteration matrix and counters; a fresh workspace
+    computes its Jacobians on first use. Statistics: ``refreshes`` (Jacobian evaluations),
+    ``iterations`` (Newton iterations summed over steps).
+    """
+
+    def __init__(self) -> None:
+        self.jq: FloatArray = np.zeros((NQ, NQ))
+        self.jv: FloatArray = np.zeros((NQ, NQ))
+        self.lu: FloatArray = np.zeros((NQ, NQ))
+        self.piv: npt.NDArray[np.int64] = np.zeros(NQ, dtype=np.int64)
+        self.meta: FloatArray = np.zeros(kernel.NEWTON_META)
+
+    @property
+    def refreshes(self) -> int:
+        """How many times the Jacobians were (re)computed."""
+        return int(self.meta[kernel.M_REFRESH])
+
+    @property
+    def iterations(self) -> int:
+        """Newton iterations so far (all steps)."""
+        return int(self.meta[kernel.M_ITER])
 
 
 def newmark_step(  # noqa: PLR0917
@@ -93,33 +222,50 @@ def newmark_step(  # noqa: PLR0917
     mode: ContactMode,
     options: IntegratorOptions,
     a_guess: FloatArray | None = None,
+    workspace: NewtonWorkspace | None = None,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int]:
-    """One Newmark step of size ``h``: returns (q₊, q̇₊, q̈₊, forces₊, evaluations)."""
-    hh4 = 0.25 * h * h
-    h2 = 0.5 * h
-    q_base = q + h * v + hh4 * a
-    v_base = v + h2 * a
-    a_new = a if a_guess is None else a_guess
-    evaluations = 0
-    for _ in range(options.max_iterations):
-        a_next, _ = dyn.solve(q_base + hh4 * a_new, v_base + h2 * a_new, mode)
-        evaluations += 1
-        change = float(np.max(np.abs(a_next - a_new)))
-        a_new = a_next
-        if change <= options.iteration_tol * (1.0 + float(np.max(np.abs(a_next)))):
-            break
-    else:
+    """One Newmark step of size ``h``: returns (q₊, q̇₊, q̈₊, forces₊, evaluations).
+
+    The implicit equation for q̈₊ is solved by modified Newton to ``options.iteration_tol``
+    (relative on q̈), with the Jacobians of ``workspace`` reused (a fresh one if ``None``).
+    Evaluations count every index-1 solve, including the 16 of each Jacobian refresh.
+    """
+    ws = workspace if workspace is not None else NewtonWorkspace()
+    q1, v1, a1, f1, n_eval, status, _ = kernel.newmark_step_kernel(
+        q,
+        v,
+        a,
+        a if a_guess is None else a_guess,
+        float(h),
+        dyn.packed,
+        int(mode.airborne),
+        int(mode.flat),
+        int(mode.stick),
+        int(mode.sigma),
+        float(mode.x_stick_m),
+        options.iteration_tol,
+        options.max_iterations,
+        options.newton_refresh_theta,
+        ws.jq,
+        ws.jv,
+        ws.lu,
+        ws.piv,
+        ws.meta,
+    )
+    if status == kernel.STATUS_DIVERGED:
         raise DivergenceError(f"Newmark iteration did not converge (h={h:g} s, {mode.name})")
-    q1, v1 = dyn.project(q_base + hh4 * a_new, v_base + h2 * a_new, mode)
-    a1, f1 = dyn.solve(q1, v1, mode)
-    return q1, v1, a1, f1, evaluations + 1
+    if status == kernel.STATUS_PROJECTION:
+        raise DynamicsError("position projection did not converge")
+    if status != kernel.STATUS_OK:
+        raise DynamicsError(f"singular index-1 system in mode {mode.name}")
+    return q1, v1, a1, f1, int(n_eval)
 
 
 def event_values(dyn: HopperDynamics, rec: StepRecord) -> dict[str, float]:
     """Event functions of the record's mode; each is > 0 while the mode is valid."""
     mode = rec.mode
     if mode.airborne:
-        toe_z = float(dyn.linkage.point_xy(rec.q, ROW_TOE)[1])
+        toe_z = float(kernel.toe_height(rec.q, dyn.packed))
         return {"touchdown": min(float(rec.q[IX_Z]), toe_z)}
     fn, ft, tau = (float(x) for x in rec.forces)
     out = {"liftoff": fn}
@@ -225,6 +371,9 @@ def _transition(dyn: HopperDynamics, rec: StepRecord, kind: str) -> tuple[Contac
     raise DynamicsError(f"unknown event {kind!r}")
 
 
+_BUFFER_ROWS = 4096
+
+
 def run_phase(  # noqa: PLR0917
     dyn: HopperDynamics,
     start: StepRecord,
@@ -232,109 +381,128 @@ def run_phase(  # noqa: PLR0917
     stop: Callable[[str], bool],
     t_max_s: float,
     trajectory: Trajectory | None = None,
-    correct: Callable[[StepRecord], StepRecord] | None = None,
+    ballistic: BallisticPath | None = None,
 ) -> tuple[StepRecord, str, Trajectory]:
     """Integrate from ``start`` through mode changes until ``stop(event_kind)`` is true.
 
-    Returns the record at the stopping event (before any transition), its kind and the
-    trajectory. Raises :class:`DivergenceError` on non-finite state or residual growth.
+    The steps, event detection and location of each contact mode run in one compiled call
+    (:func:`kernel.advance_phase`); mode transitions run here. With ``ballistic``, every
+    airborne step is translated so the COM stays on that closed form. Returns the record at
+    the stopping event (before any transition), its kind and the trajectory. Raises
+    :class:`DivergenceError` on non-finite state or residual growth.
     """
     traj = trajectory if trajectory is not None else Trajectory()
     rec = start
-    traj.steps.append(rec)
-    g_prev = event_values(dyn, rec)
-    a_prev: FloatArray | None = None
-    for _ in range(options.max_steps):
-        if rec.t >= t_max_s:
-            return rec, "timeout", traj
-        h = options.flight_step_s if rec.mode.airborne else options.step_s
-        guess = None if a_prev is None else 2.0 * rec.a - a_prev
-        q1, v1, a1, f1, n_eval = newmark_step(dyn, rec.q, rec.v, rec.a, h, rec.mode, options, guess)
-        traj.evaluations += n_eval
-        new = StepRecord(rec.t + h, q1, v1, a1, f1, rec.mode)
-        if correct is not None:
-            new = correct(new)
-        g_new = event_values(dyn, new)
-        crossed = [k for k, g in g_new.items() if g_prev.get(k, 0.0) > 0.0 and g < 0.0]
-        if not np.all(np.isfinite(q1)) or not np.all(np.isfinite(v1)):
-            raise DivergenceError(f"non-finite state at t={new.t:.6f} s")
-        if crossed:
-            new, kind = _locate(dyn, rec, new, g_prev, crossed, options, traj, correct)
-            traj.steps.append(new)
-            _update_residual(dyn, new, traj, options)
-            if stop(kind):
-                return new, kind, traj
-            mode, v_plus = _transition(dyn, new, kind)
-            q_plus, v_plus = dyn.project(new.q, v_plus, mode)
-            a_plus, f_plus = dyn.solve(q_plus, v_plus, mode)
-            traj.events.append(EventRecord(new.t, kind, new.mode.name, mode.name))
-            rec = StepRecord(new.t, q_plus, v_plus, a_plus, f_plus, mode)
-            traj.steps.append(rec)
-            g_prev = event_values(dyn, rec)
-            a_prev = None
-            if mode.airborne and stop("liftoff"):
-                return rec, "liftoff", traj
+    traj.append(rec)
+    ws = NewtonWorkspace()
+    rows = min(_BUFFER_ROWS, options.max_steps + 2)
+    T = np.empty(rows)
+    Q = np.empty((rows, NQ))
+    V = np.empty((rows, NQ))
+    A = np.empty((rows, NQ))
+    F = np.empty((rows, 3))
+    stats = np.zeros(3)
+    stats[2] = traj.residual_max
+    a_prev = rec.a
+    has_prev = False
+    path = (
+        np.zeros(5)
+        if ballistic is None
+        else np.concatenate([ballistic.c0, ballistic.v0, [ballistic.t0]])
+    )
+    while True:
+        mode = rec.mode
+        h = options.flight_step_s if mode.airborne else options.step_s
+        flags = np.array(
+            [mode.airborne, mode.flat, mode.stick, mode.sigma, ballistic is not None],
+            dtype=np.int64,
+        )
+        setting = np.empty(kernel.SET_SIZE)
+        setting[:7] = (
+            mode.x_stick_m,
+            h,
+            t_max_s,
+            dyn.mu_s,
+            options.event_tol_s,
+            options.iteration_tol,
+            options.residual_limit,
+        )
+        setting[7:12] = path
+        setting[12] = options.newton_refresh_theta
+        evals_before = stats[0]
+        n, status, code, a_prev = kernel.advance_phase(
+            rec.t,
+            rec.q,
+            rec.v,
+            rec.a,
+            rec.forces,
+            a_prev,
+            has_prev,
+            dyn.packed,
+            flags,
+            setting,
+            options.max_iterations,
+            max(options.max_steps - int(stats[1]), 0),
+            ws.jq,
+            ws.jv,
+            ws.lu,
+            ws.piv,
+            ws.meta,
+            T,
+            Q,
+            V,
+            A,
+            F,
+            stats,
+        )
+        traj.evaluations += int(stats[0] - evals_before)
+        traj.iterations = ws.iterations
+        traj.residual_max = float(stats[2])
+        if n:
+            traj.extend(T[:n], Q[:n], V[:n], A[:n], F[:n], mode)
+            rec = StepRecord(
+                float(T[n - 1]),
+                Q[n - 1].copy(),
+                V[n - 1].copy(),
+                A[n - 1].copy(),
+                F[n - 1].copy(),
+                mode,
+            )
+        if status == kernel.PHASE_FULL:
+            has_prev = True
             continue
+        if status == kernel.PHASE_TIMEOUT:
+            return rec, "timeout", traj
+        if status != kernel.PHASE_EVENT:
+            raise _phase_error(status, code, rec, h, options)
+        kind = kernel.EVENT_NAMES[code]
+        if stop(kind):
+            return rec, kind, traj
+        new_mode, v_plus = _transition(dyn, rec, kind)
+        q_plus, v_plus = dyn.project(rec.q, v_plus, new_mode)
+        a_plus, f_plus = dyn.solve(q_plus, v_plus, new_mode)
+        traj.events.append(EventRecord(rec.t, kind, mode.name, new_mode.name))
+        rec = StepRecord(rec.t, q_plus, v_plus, a_plus, f_plus, new_mode)
+        traj.append(rec)
         a_prev = rec.a
-        rec = new
-        traj.steps.append(rec)
-        _update_residual(dyn, rec, traj, options)
-        g_prev = g_new
-    raise DivergenceError(f"no stop event within {options.max_steps} steps")
+        has_prev = False
+        if new_mode.airborne and stop("liftoff"):
+            return rec, "liftoff", traj
 
 
-def _update_residual(
-    dyn: HopperDynamics, rec: StepRecord, traj: Trajectory, options: IntegratorOptions
-) -> None:
-    r = float(np.max(np.abs(dyn.constraint_residual(rec.q, rec.mode))))
-    traj.residual_max = max(traj.residual_max, r)
-    if not r <= options.residual_limit:
-        raise DivergenceError(f"constraint residual {r:.3e} at t={rec.t:.6f} s")
-
-
-def _locate(  # noqa: PLR0917
-    dyn: HopperDynamics,
-    rec: StepRecord,
-    new: StepRecord,
-    g0: dict[str, float],
-    crossed: list[str],
-    options: IntegratorOptions,
-    traj: Trajectory,
-    correct: Callable[[StepRecord], StepRecord] | None = None,
-) -> tuple[StepRecord, str]:
-    """Shorten the step until the earliest crossing is bracketed to ``event_tol_s``."""
-    h_full = new.t - rec.t
-    best_h = h_full
-    best_kind = crossed[0]
-    best_rec = new
-    for kind in crossed:
-        lo, hi = 0.0, h_full
-        g_lo, g_hi = g0[kind], event_values(dyn, new)[kind]
-        hi_rec = new
-        side = 0
-        while hi - lo > options.event_tol_s:
-            h = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
-            if not lo < h < hi:
-                h = 0.5 * (lo + hi)
-            q1, v1, a1, f1, n_eval = newmark_step(dyn, rec.q, rec.v, rec.a, h, rec.mode, options)
-            traj.evaluations += n_eval
-            trial = StepRecord(rec.t + h, q1, v1, a1, f1, rec.mode)
-            if correct is not None:
-                trial = correct(trial)
-            g = event_values(dyn, trial)[kind]
-            if g < 0.0:
-                hi, g_hi, hi_rec = h, g, trial
-                if side == -1:
-                    g_lo *= 0.5
-                side = -1
-            else:
-                lo, g_lo = h, g
-                if side == 1:
-                    g_hi *= 0.5
-                side = 1
-            if g == 0.0 or abs(g) < 1e-13:
-                hi, hi_rec = h, trial
-                break
-        if hi < best_h or (math.isclose(hi, best_h) and best_rec is new):
-            best_h, best_kind, best_rec = hi, kind, hi_rec
-    return best_rec, best_kind
+def _phase_error(
+    status: int, code: int, rec: StepRecord, h: float, options: IntegratorOptions
+) -> DynamicsError:
+    if status == kernel.PHASE_NONFINITE:
+        return DivergenceError(f"non-finite state after t={rec.t:.6f} s")
+    if status == kernel.PHASE_RESIDUAL:
+        return DivergenceError(
+            f"constraint residual above {options.residual_limit:g} at t={rec.t:.6f} s"
+        )
+    if status == kernel.PHASE_MAX_STEPS:
+        return DivergenceError(f"no stop event within {options.max_steps} steps")
+    if code == kernel.STATUS_DIVERGED:
+        return DivergenceError(f"Newmark iteration did not converge (h={h:g} s, {rec.mode.name})")
+    if code == kernel.STATUS_PROJECTION:
+        return DynamicsError("position projection did not converge")
+    return DynamicsError(f"singular index-1 system in mode {rec.mode.name}")

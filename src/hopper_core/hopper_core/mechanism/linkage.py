@@ -180,6 +180,13 @@ class Linkage:
         zs = q[7] + (self.amp[:6] * np.sin(ang)).sum(axis=1)
         return np.array([self.mass @ xs, self.mass @ zs]) / self.total_mass
 
+    def coms(self, qs: FloatArray) -> FloatArray:
+        """Whole-robot COM (m) of each row of ``qs`` (n, 8); shape (n, 2)."""
+        ang = qs[:, None, :6] + self.phase[None, :6, :]
+        xs = qs[:, 6, None] + (self.amp[None, :6] * np.cos(ang)).sum(axis=2)
+        zs = qs[:, 7, None] + (self.amp[None, :6] * np.sin(ang)).sum(axis=2)
+        return np.stack([xs @ self.mass, zs @ self.mass], axis=1) / self.total_mass
+
     def com_jacobian(self, q: FloatArray) -> FloatArray:
         """d(COM)/dq, shape (2, 8)."""
         ang = q[:6] + self.phase[:6]

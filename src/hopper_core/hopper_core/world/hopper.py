@@ -25,13 +25,11 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
-import numpy as np
-
 from hopper_core.dynamics import HopResult, simulate_hop
 from hopper_core.errors import CommandError, ConfigError
-from hopper_core.mechanism.linkage import Linkage, locked_pose
 from hopper_core.params import HopperParams, load_params
 from hopper_core.power.battery import open_circuit_voltage
+from hopper_core.power.spring import SpringEnergyCurve
 from hopper_core.world.standin import (
     DI_FOOT_CONTACT,
     DI_PAWL_ENGAGED,
@@ -120,16 +118,7 @@ class HopperWorld:
         self._predict = predict or (
             lambda h, c, g, ms, md: simulate_hop(h, charge=c, gravity=g, mu_s=ms, mu_d=md)
         )
-        charges = np.linspace(0.0, 1.0, 11)
-        self._energy_table = np.array(
-            [
-                Linkage(self.hopper, self.hopper.l5_for_charge(float(c))).spring_energy(
-                    locked_pose(self.hopper, self.hopper.l5_for_charge(float(c)))
-                )
-                for c in charges
-            ]
-        )
-        self._charges = charges
+        self._spring = SpringEnergyCurve(self.hopper)
         self.nut = 1.0  # after the last jump, bar 5 is at full length
         self.crouched = False
         self.pawl_engaged = False
@@ -159,8 +148,8 @@ class HopperWorld:
     def spring_energy_j(self) -> float:
         """Energy in the springs now, J (at rest after a jump: the extended linkage's share)."""
         if not self.pawl_engaged:
-            return float(self._energy_table[0]) if self.crouched else 0.0
-        return float(np.interp(self.nut, self._charges, self._energy_table))
+            return self._spring(0.0) if self.crouched else 0.0
+        return self._spring(self.nut)
 
     def digital_inputs(self) -> int:
         bits = 0

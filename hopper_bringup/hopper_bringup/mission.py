@@ -1,0 +1,153 @@
+"""Mission node: flies a list of hops through the cycle node's ``hop`` action, then exits.
+
+The main job of ``make run``: it waits for the action server, sends one Hop goal per entry of
+``headings``/``charge_levels``, logs the feedback phase by phase and each result, and sets
+``finished`` (the launcher stops the stack when a required node exits).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionClient
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from hopper_msgs.action import Hop
+from hopper_msgs.msg import HopperState, TakeoffReport
+
+PHASE_NAMES = {
+    value: name.removeprefix("PHASE_").lower()
+    for name, value in vars(HopperState).items()
+    if name.startswith("PHASE_") and isinstance(value, int)
+}
+
+
+class MissionNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("mission", **kwargs)
+        headings = list(
+            self.declare_parameter(
+                "headings",
+                [0.0],
+                ParameterDescriptor(description="heading of each hop, rad (map frame, CCW from x)"),
+            ).value
+        )
+        charges = list(
+            self.declare_parameter(
+                "charge_levels",
+                [1.0],
+                ParameterDescriptor(description="charge level of each hop, 0..1"),
+            ).value
+        )
+        self._server_timeout_s = float(
+            self.declare_parameter(
+                "server_timeout_s",
+                30.0,
+                ParameterDescriptor(description="wait for the hop action server, s"),
+            ).value
+        )
+        if len(headings) != len(charges):
+            raise ValueError(
+                f"headings ({len(headings)}) and charge_levels ({len(charges)}) differ in length"
+            )
+        self._plan = list(zip(headings, charges, strict=True))
+        self._client = ActionClient(self, Hop, "hop")
+        self._results: list[tuple[int, str, bool]] = []
+        self._predicted: list[TakeoffReport] = []
+        self._simulated: list[TakeoffReport] = []
+        self.create_subscription(TakeoffReport, "hopper/takeoff", self._on_takeoff, 10)
+        self.finished = False
+        self.failed = False
+        self._waited_s = 0.0
+        self._busy = False
+        self._timer = self.create_timer(0.5, self._next)
+
+    def _on_takeoff(self, msg: TakeoffReport) -> None:
+        (
+            self._predicted if msg.source == TakeoffReport.SOURCE_PREDICTED else self._simulated
+        ).append(msg)
+        kind = "predicted" if msg.source == TakeoffReport.SOURCE_PREDICTED else "simulated"
+        self.get_logger().info(
+            f"takeoff {msg.hop_number} ({kind}): {msg.takeoff_speed:.2f} m/s at "
+            f"{math.degrees(msg.takeoff_angle):.1f} deg, range {msg.range:.2f} m, apex {msg.apex:.2f} m, "
+            f"slide {msg.slide * 1000:.1f} mm, peak Fn {msg.peak_normal_force:.0f} N"
+        )
+
+    def _next(self) -> None:
+        if self._busy or self.finished:
+            return
+        if not self._client.server_is_ready():
+            self._waited_s += 0.5
+            if self._waited_s > self._server_timeout_s:
+                self.get_logger().error("no hop action server: giving up")
+                self.failed = self.finished = True
+            return
+        index = len(self._results)
+        if index >= len(self._plan):
+            self.finished = True
+            return
+        heading, charge = self._plan[index]
+        self.get_logger().info(
+            f"hop {index + 1}/{len(self._plan)}: heading {heading:.2f} rad, charge {charge:.2f}"
+        )
+        self._busy = True
+        future = self._client.send_goal_async(
+            Hop.Goal(heading=float(heading), charge_level=float(charge)),
+            feedback_callback=self._on_feedback,
+        )
+        future.add_done_callback(self._on_goal_response)
+
+    def _on_feedback(self, msg: Any) -> None:
+        fb = msg.feedback
+        self.get_logger().info(
+            f"  {PHASE_NAMES.get(fb.phase, fb.phase)} ({fb.progress * 100:.0f} %): {fb.status}"
+        )
+
+    def _on_goal_response(self, future: Any) -> None:
+        handle = future.result()
+        if handle is None or not handle.accepted:
+            self.get_logger().error("hop goal rejected (see the cycle node's log)")
+            self._results.append((-1, "rejected", False))
+            self.failed = self.finished = True
+            return
+        handle.get_result_async().add_done_callback(self._on_result)
+
+    def _on_result(self, future: Any) -> None:
+        result = future.result().result
+        self._results.append((result.error_code, result.error_msg, result.landed_upright))
+        ok = result.error_code == 0
+        log = self.get_logger().info if ok else self.get_logger().error
+        log(f"hop {len(self._results)} done: code {result.error_code}: {result.error_msg}")
+        if not ok:
+            self.failed = self.finished = True
+        self._busy = False
+
+    def summary(self) -> str:
+        done = sum(1 for code, _, _ in self._results if code == 0)
+        ranges = ", ".join(f"{r.range:.2f}" for r in self._simulated)
+        return f"{done}/{len(self._plan)} hops done; simulated ranges [{ranges}] m" + (
+            " (FAILED)" if self.failed else ""
+        )
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = MissionNode()
+    try:
+        while rclpy.ok() and not node.finished:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        print(f"[mission] {node.summary()}", flush=True)
+        failed = node.failed
+        node.destroy_node()
+        rclpy.try_shutdown()
+    if failed:
+        raise SystemExit(1)

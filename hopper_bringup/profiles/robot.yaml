@@ -1,0 +1,25 @@
+# rclpy-only launch profile: the real robot (servo bus adapter and board by udev id).
+# launch/robot.launch.py starts the same graph with ros2 launch.
+#   launcher --profile robot
+description: hopper on its hardware (CDS5500 bus adapter + MultiFLEX2-AVR board)
+use_sim_time: false
+parameter_files: [servo_driver.yaml, board_link.yaml, robot.yaml]  # in hopper_bringup/config
+nodes:
+  - name: servo_driver
+    package: hopper_control
+    executable: servo_driver
+    class: hopper_control.servo_driver:ServoDriverNode
+    required: true          # no servo bus, no robot: the launcher stops the rest
+  - name: board_link
+    package: hopper_control
+    executable: board_link
+    class: hopper_control.board_link:BoardLinkNode
+    required: true
+  - name: monitor
+    package: hopper_control
+    executable: monitor
+    class: hopper_control.monitor:MonitorNode
+  - name: power_monitor
+    package: hopper_control
+    executable: power_monitor
+    class: hopper_control.power_monitor:PowerMonitorNode

@@ -1,0 +1,566 @@
+"""Cycle node: the charge / lock / release / jump cycle of the hopper as a ROS 2 node.
+
+A thin adapter around :class:`hopper_core.cycle.CycleController`: a control timer turns the
+latest ``board/state`` and ``servo/states`` into a sensor snapshot, steps the controller and
+publishes the setpoints it returns on ``servo/commands``. Before each release the takeoff is
+predicted with the paper's model (:func:`hopper_core.dynamics.simulate_hop`) in a worker
+thread and published on ``hopper/takeoff``; the pawl trips once the prediction is in.
+
+Interfaces: action ``hop`` (hopper_msgs/Hop); services ``charge``, ``release``, ``abort``,
+``discharge``, ``self_right``, ``steer``, ``reset``; topics ``hopper/state`` (20 Hz and on every
+change), ``hopper/takeoff``, ``teleop/command`` (in), ``diagnostics``. Long operations never
+block a callback: services and the action are coroutines that await the controller's outcome.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from hopper_control.convert import takeoff_report
+from hopper_core.cycle import (
+    CycleConfig,
+    CycleController,
+    Operation,
+    Outcome,
+    Phase,
+    Sensors,
+    TransitionRefusedError,
+)
+from hopper_core.cycle.machine import ErrorCode as CoreErrorCode
+from hopper_core.dynamics import HopResult, simulate_hop
+from hopper_core.errors import CommandError, HopperError
+from hopper_core.params import HopperParams, load_params
+from hopper_core.power.spring import SpringEnergyCurve
+from hopper_msgs.action import Hop
+from hopper_msgs.msg import (
+    BoardState,
+    ErrorCode,
+    HopperState,
+    ServoCommand,
+    ServoCommands,
+    ServoStates,
+    TakeoffReport,
+    TeleopCommand,
+)
+from hopper_msgs.srv import Abort, Charge, Discharge, Release, SelfRight, Steer
+
+PHASE_PROGRESS = {
+    Phase.STEERING: 0.05,
+    Phase.RETRACT: 0.15,
+    Phase.CHARGE: 0.35,
+    Phase.LOCKED: 0.7,
+    Phase.RELEASE: 0.75,
+    Phase.TAKEOFF: 0.8,
+    Phase.FLIGHT: 0.85,
+    Phase.LANDING: 0.9,
+    Phase.SELF_RIGHTING: 0.95,
+}
+
+
+# Phases in which the pawl holds the charged spring.
+_HELD = (Phase.CHARGE, Phase.LOCKED, Phase.RELEASE, Phase.DISCHARGE)
+
+
+def flight_time_s(result: HopResult) -> float:
+    """Ballistic time of flight back to the launch height, s."""
+    vz = result.takeoff_speed_mps * math.sin(result.takeoff_angle_rad)
+    return 2.0 * vz / result.gravity_mps2
+
+
+class CycleNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("cycle", **kwargs)
+
+        def param(name: str, default: Any, description: str) -> Any:
+            return self.declare_parameter(
+                name, default, ParameterDescriptor(description=description)
+            ).value
+
+        defaults = CycleConfig()
+        config = CycleConfig(
+            screw_id=param(
+                "screw_id", defaults.screw_id, "bus id of the power-screw servo (wheel mode)"
+            ),
+            pawl_id=param("pawl_id", defaults.pawl_id, "bus id of the pawl-trip servo"),
+            righting_id=param(
+                "righting_id", defaults.righting_id, "bus id of the self-righting servo"
+            ),
+            steering_id=param("steering_id", defaults.steering_id, "bus id of the steering servo"),
+            screw_speed_rad_s=param(
+                "screw_speed_rad_s", defaults.screw_speed_rad_s, "screw speed while charging, rad/s"
+            ),
+            stroke_screw_rad=param(
+                "stroke_screw_rad",
+                defaults.stroke_screw_rad,
+                "screw turn for a full nut stroke, rad",
+            ),
+            pawl_trip_rad=param(
+                "pawl_trip_rad", defaults.pawl_trip_rad, "pawl servo angle that trips the pawl, rad"
+            ),
+            righting_sweep_rad=param(
+                "righting_sweep_rad", defaults.righting_sweep_rad, "righting servo sweep, rad"
+            ),
+            steering_ratio=param(
+                "steering_ratio", defaults.steering_ratio, "robot yaw per rad of steering servo"
+            ),
+        )
+        self._control_period_s = 1.0 / float(
+            param("control_rate_hz", 50.0, "control loop rate, Hz")
+        )
+        self._teleop_timeout_s = float(
+            param("teleop_timeout_s", 0.5, "teleop deadman times out after this, s")
+        )
+        self._gravity = float(
+            param("gravity_mps2", 9.81, "gravity for the takeoff prediction, m/s^2")
+        )
+        self._mu_s = float(param("mu_s", 1.1, "static friction assumed for the prediction"))
+        self._mu_d = float(param("mu_d", 0.7, "dynamic friction assumed for the prediction"))
+        params_file = str(param("params_file", "", "mechanism parameter YAML; empty = packaged"))
+        self._hopper: HopperParams = load_params(params_file or None)
+        self._spring = SpringEnergyCurve(self._hopper)
+        self._ctl = CycleController(config)
+        self._board: BoardState | None = None
+        self._servos: ServoStates | None = None
+        self._teleop: TeleopCommand | None = None
+        self._teleop_seen_s = -math.inf
+        self._hop_count = 0
+        self._prediction: Future[HopResult] | None = None
+        self._predicted: HopResult | None = None
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="takeoff-prediction")
+        self._waiters: list[tuple[rclpy.task.Future, Operation]] = []
+        self._last_published: tuple[Any, ...] = ()
+        self._refusals = 0
+        self._last_refusal = ""
+
+        self.create_subscription(BoardState, "board/state", self._on_board, 10)
+        self.create_subscription(ServoStates, "servo/states", self._on_servos, 10)
+        self.create_subscription(TeleopCommand, "teleop/command", self._on_teleop, 10)
+        self._commands_pub = self.create_publisher(ServoCommands, "servo/commands", 10)
+        self._state_pub = self.create_publisher(HopperState, "hopper/state", 10)
+        self._takeoff_pub = self.create_publisher(TakeoffReport, "hopper/takeoff", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        # Services await the controller's outcome as coroutines; a pending coroutine holds its
+        # callback group, so they get a reentrant group of their own and the control timer,
+        # the /clock subscription and the sensors keep running meanwhile.
+        services = ReentrantCallbackGroup()
+        for srv_type, name, handler in (
+            (Charge, "charge", self._srv_charge),
+            (Release, "release", self._srv_release),
+            (Abort, "abort", self._srv_abort),
+            (Discharge, "discharge", self._srv_discharge),
+            (SelfRight, "self_right", self._srv_self_right),
+            (Steer, "steer", self._srv_steer),
+            (Trigger, "reset", self._srv_reset),
+        ):
+            self.create_service(srv_type, name, handler, callback_group=services)
+        self._action = ActionServer(
+            self,
+            Hop,
+            "hop",
+            execute_callback=self._execute_hop,
+            goal_callback=self._on_hop_goal,
+            cancel_callback=lambda _g: CancelResponse.ACCEPT,
+        )
+        self.create_timer(self._control_period_s, self._control)
+        self.create_timer(0.05, lambda: self._publish_state(force=True))
+        self.create_timer(1.0, self._publish_diagnostics)
+
+    # ----- sensors --------------------------------------------------------------------------
+    def _on_board(self, msg: BoardState) -> None:
+        self._board = msg
+
+    def _on_servos(self, msg: ServoStates) -> None:
+        self._servos = msg
+
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def sensors(self) -> Sensors | None:
+        """The controller's snapshot from the latest messages; None until both have arrived."""
+        board, servos = self._board, self._servos
+        if board is None or servos is None:
+            return None
+        c = self._ctl.config
+        by_id = {s.id: s for s in servos.servos}
+        needed = (c.screw_id, c.pawl_id, c.righting_id, c.steering_id)
+        online = all(i in by_id and by_id[i].online for i in needed)
+        di = board.digital_inputs
+        deadman = True
+        if self._teleop is not None and self._ctl.busy:
+            fresh = self._now_s() - self._teleop_seen_s <= self._teleop_timeout_s
+            deadman = fresh and self._teleop.deadman
+        screw = by_id.get(c.screw_id)
+        steering = by_id.get(c.steering_id)
+        return Sensors(
+            time_s=self._now_s(),
+            pawl_engaged=bool(di & BoardState.DI_PAWL_ENGAGED),
+            nut_retracted=bool(di & BoardState.DI_NUT_RETRACTED),
+            nut_extended=bool(di & BoardState.DI_NUT_EXTENDED),
+            foot_contact=bool(di & BoardState.DI_FOOT_CONTACT),
+            upright=bool(di & BoardState.DI_UPRIGHT),
+            screw_velocity_rad_s=screw.velocity if screw and math.isfinite(screw.velocity) else 0.0,
+            steering_rad=steering.position
+            if steering and math.isfinite(steering.position)
+            else 0.0,
+            servos_online=online and board.link_up,
+            deadman=deadman,
+        )
+
+    # ----- the loop -------------------------------------------------------------------------
+    def _control(self) -> None:
+        sensors = self.sensors()
+        if sensors is None:
+            return
+        was_teleop = self._teleop is not None and self._ctl.busy
+        if (
+            was_teleop
+            and not sensors.deadman
+            and self._ctl.phase in (Phase.RETRACT, Phase.CHARGE, Phase.STEERING)
+        ):
+            self._ctl.abort(sensors, "teleop deadman released")
+            self._teleop = None
+        setpoints = self._ctl.update(sensors)
+        self._predict_if_needed()
+        if setpoints:
+            out = ServoCommands()
+            out.header.stamp = self.get_clock().now().to_msg()
+            out.commands = [
+                ServoCommand(
+                    id=sp.id,
+                    mode=sp.mode,
+                    goal=sp.goal,
+                    speed=sp.speed,
+                    torque_limit=math.nan,
+                    torque_enable=sp.torque_enable,
+                )
+                for sp in setpoints
+            ]
+            self._commands_pub.publish(out)
+        if self._ctl.phase is Phase.TAKEOFF and self._predicted is not None:
+            self._hop_count += 1
+            self._predicted = None
+        self._resolve_waiters()
+        self._publish_state(force=False)
+
+    def _predict_if_needed(self) -> None:
+        if self._ctl.awaiting_prediction and self._prediction is None:
+            charge = self._ctl.charge_level
+            self._prediction = self._pool.submit(
+                simulate_hop, self._hopper, charge, self._gravity, self._mu_s, self._mu_d
+            )
+        if self._prediction is not None and self._prediction.done():
+            future, self._prediction = self._prediction, None
+            try:
+                result = future.result()
+            except HopperError as e:
+                self._refuse(f"takeoff prediction failed: {e}")
+                sensors = self.sensors()
+                if sensors is not None:
+                    self._ctl.abort(sensors, f"no takeoff prediction: {e}")
+                return
+            self._predicted = result
+            self._takeoff_pub.publish(
+                takeoff_report(
+                    result,
+                    TakeoffReport.SOURCE_PREDICTED,
+                    self._hop_count + 1,
+                    self.get_clock().now().to_msg(),
+                )
+            )
+            if self._ctl.awaiting_prediction:
+                self._ctl.set_prediction(flight_time_s(result))
+
+    def _resolve_waiters(self) -> None:
+        outcome = self._ctl.outcome
+        if outcome is None:
+            return
+        for future, operation in list(self._waiters):
+            if operation is outcome.operation and not future.done():
+                future.set_result(outcome)
+                self._waiters.remove((future, operation))
+
+    # ----- requests -------------------------------------------------------------------------
+    def _refuse(self, text: str) -> None:
+        self._refusals += 1
+        self._last_refusal = text
+        self.get_logger().warning(text)
+
+    def _begin(
+        self, operation: Operation, **kwargs: float
+    ) -> tuple[int, str, rclpy.task.Future | None]:
+        """Start ``operation``; returns (error_code, message, future of its Outcome)."""
+        sensors = self.sensors()
+        if sensors is None:
+            return ErrorCode.HARDWARE_FAULT, "no board/state or servo/states yet", None
+        try:
+            self._ctl.start(operation, sensors, **kwargs)
+        except TransitionRefusedError as e:
+            self._refuse(str(e))
+            return int(e.code), str(e), None
+        except CommandError as e:
+            self._refuse(str(e))
+            code = ErrorCode.BUSY if self._ctl.busy else ErrorCode.INVALID_ARGUMENT
+            return code, str(e), None
+        future = rclpy.task.Future()
+        self._waiters.append((future, operation))
+        return ErrorCode.NONE, "", future
+
+    async def _run(self, operation: Operation, **kwargs: float) -> tuple[int, str]:
+        code, message, future = self._begin(operation, **kwargs)
+        if future is None:
+            return code, message
+        outcome: Outcome = await future
+        return int(outcome.code), outcome.message
+
+    async def _srv_charge(
+        self, request: Charge.Request, response: Charge.Response
+    ) -> Charge.Response:
+        response.error_code, response.error_msg = await self._run(
+            Operation.CHARGE, charge_level=request.charge_level
+        )
+        response.charge_level = self._ctl.charge_level
+        response.spring_energy = self._spring_energy()
+        return response
+
+    async def _srv_release(
+        self, _request: Release.Request, response: Release.Response
+    ) -> Release.Response:
+        response.error_code, response.error_msg = await self._run(Operation.RELEASE)
+        return response
+
+    def _srv_abort(self, request: Abort.Request, response: Abort.Response) -> Abort.Response:
+        sensors = self.sensors()
+        if sensors is None:
+            response.error_code, response.error_msg = ErrorCode.HARDWARE_FAULT, "no sensor data yet"
+            return response
+        try:
+            phase = self._ctl.abort(sensors, request.reason or "abort service")
+        except TransitionRefusedError as e:
+            self._refuse(str(e))
+            response.error_code, response.error_msg = int(e.code), str(e)
+            phase = self._ctl.phase
+        self._resolve_waiters()
+        response.phase = int(phase)
+        return response
+
+    async def _srv_discharge(
+        self, _request: Discharge.Request, response: Discharge.Response
+    ) -> Discharge.Response:
+        response.error_code, response.error_msg = await self._run(Operation.DISCHARGE)
+        response.spring_energy = self._spring_energy()
+        return response
+
+    async def _srv_self_right(
+        self, _request: SelfRight.Request, response: SelfRight.Response
+    ) -> SelfRight.Response:
+        response.error_code, response.error_msg = await self._run(Operation.SELF_RIGHT)
+        sensors = self.sensors()
+        response.upright = bool(sensors and sensors.upright)
+        return response
+
+    async def _srv_steer(self, request: Steer.Request, response: Steer.Response) -> Steer.Response:
+        response.error_code, response.error_msg = await self._run(
+            Operation.STEER, heading_rad=request.heading
+        )
+        response.heading = self._ctl.heading_rad
+        return response
+
+    def _srv_reset(self, _request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        sensors = self.sensors()
+        try:
+            if sensors is None:
+                raise CommandError("no sensor data yet")
+            phase = self._ctl.reset(sensors)
+            response.success, response.message = True, f"now {phase.name}"
+        except (TransitionRefusedError, CommandError) as e:
+            self._refuse(str(e))
+            response.success, response.message = False, str(e)
+        return response
+
+    def _on_hop_goal(self, goal: Hop.Goal) -> GoalResponse:
+        if self._ctl.busy:
+            self._refuse(f"hop goal refused: busy with {self._ctl.operation}")
+            return GoalResponse.REJECT
+        if not (
+            math.isfinite(goal.heading)
+            and math.isfinite(goal.charge_level)
+            and 0.0 <= goal.charge_level <= 1.0
+        ):
+            self._refuse(f"hop goal refused: heading {goal.heading}, charge {goal.charge_level}")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    async def _execute_hop(self, goal_handle: ServerGoalHandle) -> Hop.Result:
+        goal = goal_handle.request
+        result = Hop.Result()
+        code, message, future = self._begin(
+            Operation.HOP, charge_level=goal.charge_level, heading_rad=goal.heading
+        )
+        if future is None:
+            result.error_code, result.error_msg = code, message
+            goal_handle.abort()
+            return result
+        last_phase = None
+        while not future.done():
+            if goal_handle.is_cancel_requested:
+                sensors = self.sensors()
+                if sensors is not None:
+                    try:
+                        self._ctl.abort(sensors, "hop goal cancelled")
+                    except TransitionRefusedError as e:
+                        self._refuse(f"cancel refused: {e}")
+                self._resolve_waiters()
+            phase = self._ctl.phase
+            if phase is not last_phase:
+                last_phase = phase
+                feedback = Hop.Feedback(
+                    phase=int(phase),
+                    progress=PHASE_PROGRESS.get(phase, 0.0),
+                    charge_level=self._ctl.charge_level,
+                    status=f"{phase.name.lower()}, charge {self._ctl.charge_level * 100:.0f} %",
+                )
+                goal_handle.publish_feedback(feedback)
+            await self._sleep(self._control_period_s)
+        outcome: Outcome = future.result()
+        result.error_code, result.error_msg = int(outcome.code), outcome.message
+        sensors = self.sensors()
+        result.landed_upright = bool(sensors and sensors.upright)
+        if outcome.code is CoreErrorCode.NONE:
+            goal_handle.succeed()
+        elif outcome.code is CoreErrorCode.ABORTED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        return result
+
+    async def _sleep(self, seconds: float) -> None:
+        """Yield to the executor for ``seconds`` of node time (sim time under use_sim_time)."""
+        done = rclpy.task.Future()
+        timer = self.create_timer(
+            seconds, lambda: done.set_result(None) if not done.done() else None
+        )
+        try:
+            await done
+        finally:
+            self.destroy_timer(timer)
+
+    # ----- outputs --------------------------------------------------------------------------
+    def _spring_energy(self) -> float:
+        """Energy in the springs by the charge estimate, J (0 once released)."""
+        return self._spring(self._ctl.charge_level) if self._ctl.phase in _HELD else 0.0
+
+    def _publish_state(self, force: bool) -> None:
+        """hopper/state: from the 20 Hz timer (force) and whenever phase, pawl or fault change."""
+        ctl = self._ctl
+        sensors = self.sensors()
+        key = (
+            ctl.phase,
+            ctl.fault_text,
+            sensors and (sensors.pawl_engaged, sensors.upright, sensors.foot_contact),
+        )
+        if not force and key == self._last_published:
+            return
+        msg = HopperState(
+            phase=int(ctl.phase),
+            topology=int(ctl.machine.topology),
+            topology_name=ctl.machine.topology_name,
+            dof=ctl.machine.dof,
+            charge_level=ctl.charge_level,
+            spring_energy=self._spring_energy(),
+            bar5_length=self._hopper.l5_for_charge(ctl.charge_level),
+            pawl_engaged=bool(sensors and sensors.pawl_engaged),
+            upright=bool(sensors and sensors.upright),
+            foot_contact=bool(sensors and sensors.foot_contact),
+            heading=ctl.heading_rad,
+            hop_count=self._hop_count,
+            fault_code=HopperState.FAULT_NONE
+            if not ctl.fault_text
+            else HopperState.FAULT_SERVO_OFFLINE,
+            fault_text=ctl.fault_text,
+        )
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = "base_link"
+        self._state_pub.publish(msg)
+        self._last_published = key
+
+    def _publish_diagnostics(self) -> None:
+        ctl = self._ctl
+        level = DiagnosticStatus.ERROR if ctl.phase is Phase.FAULT else DiagnosticStatus.OK
+        status = DiagnosticStatus(
+            level=level,
+            name=f"{self.get_name()}: cycle",
+            hardware_id="cycle",
+            message=ctl.fault_text or f"{ctl.phase.name.lower()}",
+            values=[
+                KeyValue(key="phase", value=ctl.phase.name),
+                KeyValue(key="hops", value=str(self._hop_count)),
+                KeyValue(key="refusals", value=str(self._refusals)),
+                KeyValue(key="last_refusal", value=self._last_refusal),
+            ],
+        )
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(array)
+
+    def _on_teleop(self, msg: TeleopCommand) -> None:
+        if self._teleop is not None and msg.sequence <= self._teleop.sequence and msg.sequence != 0:
+            return  # a delayed duplicate
+        self._teleop = msg
+        self._teleop_seen_s = self._now_s()
+        if msg.action == TeleopCommand.ACTION_NONE:
+            return
+        if not msg.deadman:
+            self._refuse(f"teleop action {msg.action} refused: deadman not held")
+            return
+        operation = {
+            TeleopCommand.ACTION_STEER: Operation.STEER,
+            TeleopCommand.ACTION_CHARGE: Operation.CHARGE,
+            TeleopCommand.ACTION_RELEASE: Operation.RELEASE,
+            TeleopCommand.ACTION_HOP: Operation.HOP,
+            TeleopCommand.ACTION_DISCHARGE: Operation.DISCHARGE,
+            TeleopCommand.ACTION_SELF_RIGHT: Operation.SELF_RIGHT,
+        }.get(msg.action)
+        if msg.action == TeleopCommand.ACTION_ABORT:
+            sensors = self.sensors()
+            if sensors is not None:
+                try:
+                    self._ctl.abort(sensors, "teleop abort")
+                except TransitionRefusedError as e:
+                    self._refuse(str(e))
+            return
+        if operation is None:
+            self._refuse(f"teleop action {msg.action} unknown")
+            return
+        if self._ctl.operation is operation:
+            return  # held key: the operation is already running
+        self._begin(operation, charge_level=msg.charge_level, heading_rad=msg.heading)
+
+    def destroy_node(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = CycleNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()

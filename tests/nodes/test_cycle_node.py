@@ -1,0 +1,133 @@
+"""The cycle node against the simulator, in-process: a whole hop through the action, refusals."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from _ros_helpers import spin_until
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hopper_control.cycle import CycleNode
+from hopper_core.world.standin import NO_LOAD_SPEED_RAD_S
+from hopper_msgs.action import Hop
+from hopper_msgs.msg import ErrorCode, HopperState, TakeoffReport
+from hopper_msgs.srv import Charge, Release
+from hopper_sim.sim_node import SimNode
+
+STROKE_S = 2.0
+
+
+def rig(ctx: Context, executor: SingleThreadedExecutor) -> tuple[SimNode, CycleNode, Node]:
+    sim = SimNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter("time_scale", value=10.0),
+            Parameter("stroke_time_s", value=STROKE_S),
+        ],
+    )
+    cycle = CycleNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter("use_sim_time", value=True),
+            Parameter("stroke_screw_rad", value=NO_LOAD_SPEED_RAD_S * STROKE_S),
+        ],
+    )
+    probe = Node("probe", context=ctx)
+    for n in (sim, cycle, probe):
+        executor.add_node(n)
+    return sim, cycle, probe
+
+
+def call(executor: SingleThreadedExecutor, client: Any, request: Any, timeout: float) -> Any:
+    assert spin_until(executor, client.service_is_ready, 10.0)
+    future = client.call_async(request)
+    assert spin_until(executor, future.done, timeout)
+    return future.result()
+
+
+def test_hop_action_runs_the_whole_cycle(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    sim, _cycle, probe = rig(ros_context, executor)
+    states: list[HopperState] = []
+    reports: list[TakeoffReport] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    probe.create_subscription(TakeoffReport, "hopper/takeoff", reports.append, 10)
+    client = ActionClient(probe, Hop, "hop")
+    assert spin_until(executor, lambda: client.server_is_ready() and bool(states), 10.0)
+    feedback: list[Any] = []
+    goal = client.send_goal_async(
+        Hop.Goal(heading=0.3, charge_level=1.0),
+        feedback_callback=lambda f: feedback.append(f.feedback),
+    )
+    assert spin_until(executor, goal.done, 5.0)
+    handle = goal.result()
+    assert handle is not None and handle.accepted
+    result = handle.get_result_async()
+    assert spin_until(executor, result.done, 60.0)
+    res = result.result().result
+    assert res.error_code == ErrorCode.NONE, res.error_msg
+    phases = [f.phase for f in feedback]
+    for phase in (
+        HopperState.PHASE_RETRACT,
+        HopperState.PHASE_CHARGE,
+        HopperState.PHASE_LOCKED,
+        HopperState.PHASE_FLIGHT,
+    ):
+        assert phase in phases, phases
+    sources = {r.source for r in reports}
+    assert sources == {TakeoffReport.SOURCE_PREDICTED, TakeoffReport.SOURCE_SIMULATED}
+    predicted = next(r for r in reports if r.source == TakeoffReport.SOURCE_PREDICTED)
+    simulated = next(r for r in reports if r.source == TakeoffReport.SOURCE_SIMULATED)
+    # The robot's prediction and the simulator's jump come from the same model and charge.
+    assert math.isclose(predicted.range, simulated.range, rel_tol=0.02)
+    assert len(predicted.t) == len(predicted.normal_force) > 10
+    assert len(sim.world.jumps) == 1
+    assert {s.topology_name for s in states} >= {"6R-1P-2G", "4R-1P-1G", "4R-1G", "6R-2G"}
+    assert states[-1].phase == HopperState.PHASE_IDLE and states[-1].hop_count == 1
+
+
+def test_release_when_not_armed_and_bad_charge_are_refused(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    _sim, cycle, probe = rig(ros_context, executor)
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    assert spin_until(
+        executor, lambda: bool(states) and states[-1].phase == HopperState.PHASE_IDLE, 10.0
+    )
+    release = call(executor, probe.create_client(Release, "release"), Release.Request(), 10.0)
+    assert (
+        release.error_code == ErrorCode.WRONG_PHASE
+        and "release refused in IDLE" in release.error_msg
+    )
+    charge = call(
+        executor, probe.create_client(Charge, "charge"), Charge.Request(charge_level=math.nan), 10.0
+    )
+    assert charge.error_code == ErrorCode.INVALID_ARGUMENT and "charge_level" in charge.error_msg
+    assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_IDLE, 2.0)
+    assert cycle.get_name() == "cycle"  # still alive and serving
+
+
+def test_charge_service_returns_when_armed(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    _sim, _cycle, probe = rig(ros_context, executor)
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    assert spin_until(
+        executor, lambda: bool(states) and states[-1].phase == HopperState.PHASE_IDLE, 10.0
+    )
+    response = call(
+        executor, probe.create_client(Charge, "charge"), Charge.Request(charge_level=0.5), 30.0
+    )
+    assert response.error_code == ErrorCode.NONE, response.error_msg
+    assert abs(response.charge_level - 0.5) < 0.02
+    assert response.spring_energy > 0.0
+    assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_LOCKED, 2.0)
+    assert states[-1].pawl_engaged and states[-1].topology_name == "4R-1G" and states[-1].dof == 0

@@ -1,0 +1,41 @@
+"""The real drivers against the emulators, started by the launcher (profile "emulated")."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+
+LAUNCHER = [sys.executable, "-m", "hopper_bringup.launcher"]
+
+
+@pytest.mark.parametrize("mode", [[], ["--compose"]], ids=["processes", "composed"])
+def test_emulated_profile_runs_at_rate_and_exits_cleanly(mode: list[str]) -> None:
+    out = subprocess.run(
+        [*LAUNCHER, "--profile", "emulated", "--duration", "4", *mode],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    text = out.stdout + out.stderr
+    assert out.returncode == 0, text
+    summary = next(
+        line for line in text.splitlines() if line.startswith("[monitor]") and "msgs" in line
+    )
+    rates = dict(re.findall(r"(servo/states|board/state): \d+ msgs, ([\d.]+) Hz", summary))
+    assert float(rates["servo/states"]) == pytest.approx(50.0, rel=0.15), summary
+    assert float(rates["board/state"]) == pytest.approx(20.0, rel=0.15), summary
+    assert "OK" in summary and "STALE" not in summary, summary
+    power = next(line for line in text.splitlines() if line.startswith("[power_monitor]"))
+    assert "battery 7.60 V" in power, power  # the board emulator's default battery channel
+    names = ["servo_bus_emulator", "board_emulator"]
+    if not mode:
+        names += ["servo_driver", "board_link", "monitor", "power_monitor"]
+    for name in names:
+        assert f"{name} exited with 0" in text, text
+    run_dir = re.search(r"--link (/tmp/hopper-run-[^/\s]+)/servo", text)
+    assert run_dir is not None
+    assert subprocess.run(["test", "-e", run_dir.group(1)], check=False).returncode != 0
