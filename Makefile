@@ -3,7 +3,7 @@
 SHELL := /bin/bash
 .DEFAULT_GOAL := help
 
-RUN_SECONDS ?= 10
+RUN_TIMEOUT ?= 300
 PYTEST_ARGS ?=
 
 .PHONY: help setup run test lint format typecheck hadolint pytest bench plots lock clean
@@ -14,8 +14,8 @@ help:  ## list the targets
 setup:  ## venv, pinned ROS 2 wheels, CMake fix-up, colcon build, env.sh
 	@bash scripts/setup.sh
 
-run: setup  ## run the stack on the simulator for RUN_SECONDS of simulated time, then stop cleanly
-	@bash scripts/run.sh $(RUN_SECONDS)
+run: setup  ## the stack on the simulator flies a mission of hops, then stops cleanly (cap: RUN_TIMEOUT s)
+	@bash scripts/run.sh $(RUN_TIMEOUT)
 
 test: setup  ## lint, type checks, Dockerfile lint and the three pytest tiers
 	@bash scripts/test.sh $(PYTEST_ARGS)

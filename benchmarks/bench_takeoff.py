@@ -1,73 +1,189 @@
 """Benchmark: one takeoff + flight + landing, and our Newmark vs SciPy Radau side by side.
 
-Prints wall times (best of N), per-step cost, and the speed ratio to ``solve_ivp(Radau)`` on
-the same index-1 equations at equal accuracy (takeoff velocity error against a tight
-DOP853 reference). Run with the project venv: ``.venv/bin/python benchmarks/bench_takeoff.py``.
+Prints, with best and median of repeated runs (the machine is shared, so both matter):
+
+- the first-call cost of the compiled kernels: with an empty numba cache (compile) and with
+  the on-disk cache warm (load), each measured in a fresh interpreter;
+- wall time of one hop (takeoff + flight + landing) with the default options, and with the
+  flight step at which the touchdown is converged (see the flight-convergence table);
+- takeoff cost per step and per index-1 evaluation;
+- the ratio to ``solve_ivp(Radau)`` on the same equations at equal accuracy: the takeoff
+  (release → liftoff, same start record, same event logic) integrated by both, timings
+  interleaved in one run. Accuracy is the takeoff COM velocity against a DOP853 run at
+  rtol 1e-12. Radau gets the fastest of its half-decade tolerances 1e-2 … 1e-9 that is at
+  least as accurate as ours, so the ratio is never flattered by an over-tight Radau.
+
+Both sides evaluate the same fused index-1 kernel (``HopperDynamics.solve`` →
+``kernel.index1``); Radau reaches it through ``index1_rhs`` from Python, as SciPy requires.
+
+Run with the project venv: ``.venv/bin/python benchmarks/bench_takeoff.py``.
 """
 
 from __future__ import annotations
 
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from hopper_core.dynamics import IntegratorOptions, simulate_hop
 from hopper_core.dynamics.hop import build_dynamics, initial_record
+from hopper_core.dynamics.newmark import run_phase
 from hopper_core.dynamics.reference import reference_takeoff
 from hopper_core.params import load_params
 
+REPEATS = 7
+FIRST_CALL = (
+    "import time; t0 = time.perf_counter();"
+    "from hopper_core.dynamics import simulate_hop; from hopper_core.params import load_params;"
+    "p = load_params(); t1 = time.perf_counter(); simulate_hop(p); t2 = time.perf_counter();"
+    "simulate_hop(p); t3 = time.perf_counter();"
+    "print(t1 - t0, t2 - t1, t3 - t2)"
+)
 
-def best_of(n: int, fn: object) -> float:
+
+def timed(n: int, fn: Callable[[], object]) -> tuple[float, float]:
+    """(best, median) wall time in s of ``n`` calls."""
     times = []
     for _ in range(n):
         t0 = time.perf_counter()
-        fn()  # type: ignore[operator]
+        fn()
         times.append(time.perf_counter() - t0)
-    return min(times)
+    return min(times), statistics.median(times)
+
+
+def first_call(cache_dir: str | None) -> tuple[float, float, float]:
+    """(import s, first hop s, second hop s) in a fresh interpreter."""
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    out = subprocess.run(
+        [sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, check=True
+    )
+    a, b, c = (float(x) for x in out.stdout.split())
+    return a, b, c
+
+
+def ms(pair: tuple[float, float]) -> str:
+    return f"best {pair[0] * 1e3:.1f} ms, median {pair[1] * 1e3:.1f} ms"
 
 
 def main() -> None:
+    print(f"load average: {os.getloadavg()[0]:.2f} (2-core machine, shared)")
+    with tempfile.TemporaryDirectory() as cold:
+        imp, first, second = first_call(cold)
+        print(
+            f"first call, empty numba cache (compile): import {imp * 1e3:.0f} ms, "
+            f"first hop {first * 1e3:.0f} ms (second {second * 1e3:.0f} ms)"
+        )
+    first_call(None)  # make sure the default cache is populated
+    imp, first, second = first_call(None)
+    print(
+        f"first call, warm on-disk cache (load):  import {imp * 1e3:.0f} ms, "
+        f"first hop {first * 1e3:.0f} ms (second {second * 1e3:.0f} ms)"
+    )
+
     p = load_params()
     dyn = build_dynamics(p, 1.0, 9.81, 1.1, 0.7)
     start = initial_record(dyn, p, 1.0)
     ref = reference_takeoff(dyn, start, method="DOP853", rtol=1e-12, atol=1e-14)
     v_ref = dyn.linkage.com_jacobian(ref.liftoff.q) @ ref.liftoff.v
 
-    def err_ours(h: float) -> float:
-        r = simulate_hop(p, flight=False, options=IntegratorOptions(step_s=h))
-        v = dyn.linkage.com_jacobian(r.liftoff_q) @ r.liftoff_v
-        return float(np.linalg.norm(v - v_ref) / np.linalg.norm(v_ref))
+    def rel_err(q: np.ndarray, v: np.ndarray) -> float:
+        vc = dyn.linkage.com_jacobian(q) @ v
+        return float(np.linalg.norm(vc - v_ref) / np.linalg.norm(v_ref))
+
+    # Flight convergence: where does the touchdown settle as the flight step shrinks?
+    print("flight step -> touchdown t, landing x, impact normal impulse:")
+    rows = []
+    for hf in (1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5, 3.125e-5):
+        r = simulate_hop(p, options=IntegratorOptions(flight_step_s=hf))
+        assert r.landing is not None
+        rows.append((hf, r.landing.touchdown_time_s, r.landing_x_m, r.landing.impact_normal_ns))
+    x_best = rows[-1][2]
+    for hf, td, x, pn in rows:
+        print(
+            f"  {hf * 1e3:7.4f} ms: {td * 1e3:8.3f} ms, {x:.6f} m (vs finest {x - x_best:+.1e} m),"
+            f" {pn:.4f} N s"
+        )
+    converged_flight = 6.25e-5
 
     opts = IntegratorOptions()
+    conv = IntegratorOptions(flight_step_s=converged_flight)
     full = simulate_hop(p, options=opts)
-    t_full = best_of(3, lambda: simulate_hop(p, options=opts))
-    t_take = best_of(3, lambda: simulate_hop(p, flight=False, options=opts))
-    steps = full.steps
+    t_full = timed(REPEATS, lambda: simulate_hop(p, options=opts))
+    t_conv = timed(REPEATS, lambda: simulate_hop(p, options=conv))
+    t_take = timed(REPEATS, lambda: simulate_hop(p, flight=False, options=opts))
     print(
-        f"takeoff+flight+landing (h={opts.step_s:g} s, flight {opts.flight_step_s:g} s): "
-        f"{t_full * 1e3:.1f} ms"
+        f"takeoff+flight+landing, h={opts.step_s * 1e3:g} ms, flight {opts.flight_step_s * 1e3:g}"
+        f" ms (default): {ms(t_full)}"
     )
     print(
-        f"takeoff only: {t_take * 1e3:.1f} ms, {steps} steps, {full.evaluations} evaluations, "
-        f"{t_take / steps * 1e6:.0f} us/step, {t_take / full.evaluations * 1e6:.0f} us/eval"
+        f"takeoff+flight+landing, h={opts.step_s * 1e3:g} ms, flight "
+        f"{converged_flight * 1e3:g} ms (touchdown converged): {ms(t_conv)}"
     )
-    e_ours = err_ours(opts.step_s)
-    print(f"takeoff-velocity error of ours at h={opts.step_s:g}: {e_ours:.2e}")
-    # Radau at the loosest tolerance that reaches the same accuracy.
-    for rtol in (1e-5, 1e-6, 1e-7, 1e-8, 1e-9):
+
+    def ours() -> object:
+        return run_phase(dyn, start, opts, lambda k: k == "liftoff", t_max_s=2.0)
+
+    lift_ours, _, traj = run_phase(dyn, start, opts, lambda k: k == "liftoff", t_max_s=2.0)
+    e_ours = rel_err(lift_ours.q, lift_ours.v)
+    n_steps = len(traj)
+    n_eval = traj.evaluations
+    print(
+        f"takeoff (simulate_hop, incl. setup and stance series): {ms(t_take)}; "
+        f"{full.steps} steps, {full.evaluations} evaluations"
+    )
+
+    # Radau: fastest tolerance at least as accurate as ours.
+    best: tuple[float, float, float, int] | None = None
+    for rtol in (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 1e-7, 1e-8, 1e-9):
         rr = reference_takeoff(dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2)
-        v = dyn.linkage.com_jacobian(rr.liftoff.q) @ rr.liftoff.v
-        e_radau = float(np.linalg.norm(v - v_ref) / np.linalg.norm(v_ref))
-        if e_radau <= e_ours:
-            break
-    t_radau = best_of(
-        1, lambda: reference_takeoff(dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2)
+        e = rel_err(rr.liftoff.q, rr.liftoff.v)
+        if e > e_ours:
+            continue
+        t_r = timed(
+            3,
+            lambda rtol=rtol: reference_takeoff(  # type: ignore[misc]
+                dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2
+            ),
+        )[0]
+        if best is None or t_r < best[2]:
+            best = (rtol, e, t_r, rr.rhs_evaluations)
+    assert best is not None, "no Radau tolerance reached our accuracy"
+    rtol, e_radau, _, nfev = best
+
+    def radau() -> object:
+        return reference_takeoff(dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2)
+
+    # Side by side, interleaved, so both see the same machine load.
+    t_o: list[float] = []
+    t_r: list[float] = []
+    for _ in range(REPEATS):
+        t_o.append(timed(1, ours)[0])
+        t_r.append(timed(1, radau)[0])
+    o = (min(t_o), statistics.median(t_o))
+    r = (min(t_r), statistics.median(t_r))
+    print(
+        f"takeoff integration, ours (Newmark h={opts.step_s * 1e3:g} ms): {ms(o)}; "
+        f"error {e_ours:.2e}; {n_steps} steps, {n_eval} evaluations "
+        f"({n_eval / n_steps:.1f}/step incl. {traj.event_steps} event re-steps), "
+        f"{o[0] / n_steps * 1e6:.1f} us/step, {o[0] / n_eval * 1e6:.2f} us/evaluation"
     )
     print(
-        f"Radau rtol={rtol:g}: error {e_radau:.2e}, {t_radau * 1e3:.1f} ms, "
-        f"{rr.rhs_evaluations} rhs calls"
+        f"takeoff integration, Radau rtol={rtol:g}: {ms(r)}; error {e_radau:.2e}; "
+        f"{nfev} rhs calls, {r[0] / nfev * 1e6:.1f} us/rhs call"
     )
-    print(f"ratio Radau / ours (takeoff, equal accuracy): {t_radau / t_take:.1f}x")
+    print(
+        f"ratio Radau / ours (takeoff, equal accuracy): best {r[0] / o[0]:.1f}x, "
+        f"median {r[1] / o[1]:.1f}x"
+    )
+    print(f"load average: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

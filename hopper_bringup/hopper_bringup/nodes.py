@@ -16,6 +16,9 @@ NODE_CLASSES: dict[str, str] = {
     "servo_driver": "hopper_control.servo_driver:ServoDriverNode",
     "board_link": "hopper_control.board_link:BoardLinkNode",
     "topic_tool": "hopper_bringup.topic_tool:TopicToolNode",
+    "cycle": "hopper_control.cycle:CycleNode",
+    "mission": "hopper_bringup.mission:MissionNode",
+    "recorder": "hopper_bringup.recorder:RecorderNode",
 }
 
 

@@ -133,32 +133,44 @@ class RecorderNode(Node):
         ).value
         if len(topics) != len(types):
             raise ValueError(f"topics ({len(topics)}) and types ({len(types)}) differ in length")
-        output_dir.mkdir(parents=True, exist_ok=True)
         # The file name is the one place a wall-clock date belongs: when the recording was made.
         self.path = output_dir / f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
-        self._stream = self.path.open("wb")
-        self._bag = McapBag(self._stream)
-        for topic, type_name in zip(topics, types, strict=True):
-            resolved = self.resolve_topic_name(topic)
-            self._bag.add_topic(resolved, type_name)
+        self._topics = [
+            (self.resolve_topic_name(t), ty) for t, ty in zip(topics, types, strict=True)
+        ]
+        self._stream: IO[bytes] | None = None
+        self._bag: McapBag | None = None
+        for (resolved, type_name), topic in zip(self._topics, topics, strict=True):
             self.create_subscription(
                 message_class(type_name),
                 topic,
-                lambda data, t=resolved: self._bag.write(
-                    t, data, self.get_clock().now().nanoseconds
-                ),
+                lambda data, t=resolved: self._write(t, data),
                 50,
                 raw=True,
             )
-        self.get_logger().info(f"recording {', '.join(topics)} to {self.path}")
+
+    def _write(self, topic: str, cdr: bytes) -> None:
+        if self._bag is None:
+            # Opened with the first message, not in the constructor: building the node (tests,
+            # parameter checks) leaves nothing on disk.
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._stream = self.path.open("wb")
+            self._bag = McapBag(self._stream)
+            for resolved, type_name in self._topics:
+                self._bag.add_topic(resolved, type_name)
+            names = ", ".join(t for t, _ in self._topics)
+            self.get_logger().info(f"recording {names} to {self.path}")
+        self._bag.write(topic, cdr, self.get_clock().now().nanoseconds)
 
     def close(self) -> None:
         """Finish the file (index and summary); safe to call twice."""
-        if not self._stream.closed:
+        if self._bag is not None and self._stream is not None and not self._stream.closed:
             self._bag.close()
             self._stream.close()
 
     def summary(self) -> str:
+        if self._bag is None:
+            return "nothing recorded"
         return f"{self._bag.count} messages in {self.path}"
 
     def destroy_node(self) -> None:

@@ -1,5 +1,5 @@
-# rclpy-only launch profile: the simulator standing in for the hardware, plus the onboard nodes.
-# Used by `make run` and CI; launch/sim.launch.py starts the same graph with ros2 launch.
+# rclpy-only launch profile: the simulator standing in for the hardware, the onboard nodes, and
+# a mission of hops. Used by `make run` and CI; launch/sim.launch.py starts the same graph.
 description: hopper stack on the simulator
 use_sim_time: true          # every node but the clock source runs on the sim's /clock
 parameter_files: [sim.yaml] # in hopper_bringup/config (or absolute paths)
@@ -18,3 +18,16 @@ nodes:
     package: hopper_control
     executable: power_monitor
     class: hopper_control.power_monitor:PowerMonitorNode
+  - name: cycle
+    package: hopper_control
+    executable: cycle
+    class: hopper_control.cycle:CycleNode
+  - name: recorder
+    package: hopper_bringup
+    executable: recorder
+    class: hopper_bringup.recorder:RecorderNode
+  - name: mission
+    package: hopper_bringup
+    executable: mission
+    class: hopper_bringup.mission:MissionNode
+    required: true          # the main job: when the hops are done, the run ends

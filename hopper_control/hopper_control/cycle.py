@@ -142,6 +142,9 @@ class CycleNode(Node):
         self._predicted: HopResult | None = None
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="takeoff-prediction")
         self._waiters: list[tuple[rclpy.task.Future, Operation]] = []
+        self._phase_waiters: list[rclpy.task.Future] = []
+        self._last_phase = Phase.UNKNOWN
+        self._last_prediction: TakeoffReport | None = None
         self._last_published: tuple[Any, ...] = ()
         self._refusals = 0
         self._last_refusal = ""
@@ -173,7 +176,7 @@ class CycleNode(Node):
             "hop",
             execute_callback=self._execute_hop,
             goal_callback=self._on_hop_goal,
-            cancel_callback=lambda _g: CancelResponse.ACCEPT,
+            cancel_callback=self._on_hop_cancel,
         )
         self.create_timer(self._control_period_s, self._control)
         self.create_timer(0.05, lambda: self._publish_state(force=True))
@@ -273,18 +276,23 @@ class CycleNode(Node):
                     self._ctl.abort(sensors, f"no takeoff prediction: {e}")
                 return
             self._predicted = result
-            self._takeoff_pub.publish(
-                takeoff_report(
-                    result,
-                    TakeoffReport.SOURCE_PREDICTED,
-                    self._hop_count + 1,
-                    self.get_clock().now().to_msg(),
-                )
+            self._last_prediction = takeoff_report(
+                result,
+                TakeoffReport.SOURCE_PREDICTED,
+                self._hop_count + 1,
+                self.get_clock().now().to_msg(),
             )
+            self._takeoff_pub.publish(self._last_prediction)
             if self._ctl.awaiting_prediction:
                 self._ctl.set_prediction(flight_time_s(result))
 
     def _resolve_waiters(self) -> None:
+        if self._ctl.phase is not self._last_phase or self._ctl.outcome is not None:
+            self._last_phase = self._ctl.phase
+            waiters, self._phase_waiters = self._phase_waiters, []
+            for waiter in waiters:
+                if not waiter.done():
+                    waiter.set_result(None)
         outcome = self._ctl.outcome
         if outcome is None:
             return
@@ -340,6 +348,8 @@ class CycleNode(Node):
         self, _request: Release.Request, response: Release.Response
     ) -> Release.Response:
         response.error_code, response.error_msg = await self._run(Operation.RELEASE)
+        if self._last_prediction is not None:
+            response.prediction = self._last_prediction
         return response
 
     def _srv_abort(self, request: Abort.Request, response: Abort.Response) -> Abort.Response:
@@ -404,6 +414,19 @@ class CycleNode(Node):
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
+    def _on_hop_cancel(self, _goal_handle: ServerGoalHandle) -> CancelResponse:
+        """Cancel = abort, except while the jump is under way (nothing can stop it then)."""
+        sensors = self.sensors()
+        if sensors is None:
+            return CancelResponse.REJECT
+        try:
+            self._ctl.abort(sensors, "hop goal cancelled")
+        except TransitionRefusedError as e:
+            self._refuse(f"cancel refused: {e}")
+            return CancelResponse.REJECT
+        self._resolve_waiters()
+        return CancelResponse.ACCEPT
+
     async def _execute_hop(self, goal_handle: ServerGoalHandle) -> Hop.Result:
         goal = goal_handle.request
         result = Hop.Result()
@@ -414,31 +437,25 @@ class CycleNode(Node):
             result.error_code, result.error_msg = code, message
             goal_handle.abort()
             return result
-        last_phase = None
-        while not future.done():
-            if goal_handle.is_cancel_requested:
-                sensors = self.sensors()
-                if sensors is not None:
-                    try:
-                        self._ctl.abort(sensors, "hop goal cancelled")
-                    except TransitionRefusedError as e:
-                        self._refuse(f"cancel refused: {e}")
-                self._resolve_waiters()
+        while True:
             phase = self._ctl.phase
-            if phase is not last_phase:
-                last_phase = phase
-                feedback = Hop.Feedback(
+            goal_handle.publish_feedback(
+                Hop.Feedback(
                     phase=int(phase),
                     progress=PHASE_PROGRESS.get(phase, 0.0),
                     charge_level=self._ctl.charge_level,
                     status=f"{phase.name.lower()}, charge {self._ctl.charge_level * 100:.0f} %",
                 )
-                goal_handle.publish_feedback(feedback)
-            await self._sleep(self._control_period_s)
+            )
+            if future.done():
+                break
+            await self._phase_change()
         outcome: Outcome = future.result()
         result.error_code, result.error_msg = int(outcome.code), outcome.message
         sensors = self.sensors()
         result.landed_upright = bool(sensors and sensors.upright)
+        if self._last_prediction is not None:
+            result.report = self._last_prediction
         if outcome.code is CoreErrorCode.NONE:
             goal_handle.succeed()
         elif outcome.code is CoreErrorCode.ABORTED and goal_handle.is_cancel_requested:
@@ -447,16 +464,11 @@ class CycleNode(Node):
             goal_handle.abort()
         return result
 
-    async def _sleep(self, seconds: float) -> None:
-        """Yield to the executor for ``seconds`` of node time (sim time under use_sim_time)."""
-        done = rclpy.task.Future()
-        timer = self.create_timer(
-            seconds, lambda: done.set_result(None) if not done.done() else None
-        )
-        try:
-            await done
-        finally:
-            self.destroy_timer(timer)
+    def _phase_change(self) -> rclpy.task.Future:
+        """A future the control loop completes at the next phase change or outcome."""
+        future = rclpy.task.Future()
+        self._phase_waiters.append(future)
+        return future
 
     # ----- outputs --------------------------------------------------------------------------
     def _spring_energy(self) -> float:

@@ -17,6 +17,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
+from hopper_core.params import load_params
 from hopper_core.power import (
     BatteryParams,
     BudgetParams,
@@ -27,6 +28,7 @@ from hopper_core.power import (
 )
 from hopper_core.power.battery import BatteryEstimate
 from hopper_core.power.solar import SolarEstimate
+from hopper_core.power.spring import SpringEnergyCurve
 from hopper_msgs.msg import BoardState, EnergyBudget, SolarState
 
 REQUIRED_CHANNELS = (
@@ -68,10 +70,26 @@ class PowerMonitorNode(Node):
             area_m2=param("solar.area_m2", 0.018, "panel area, m^2", 1e-4, 10.0),
             efficiency=param("solar.efficiency", 0.20, "cell efficiency at MPP, 0..1", 0.01, 1.0),
         )
+        spring_full = float(
+            param(
+                "budget.spring_energy_full_j",
+                0.0,
+                "spring energy at full charge, J; 0 = from the mechanism model (params_file)",
+                0.0,
+                1e3,
+            )
+        )
+        params_file = str(
+            self.declare_parameter(
+                "params_file",
+                "",
+                ParameterDescriptor(description="mechanism parameter YAML; empty = packaged"),
+            ).value
+        )
+        if spring_full == 0.0:
+            spring_full = SpringEnergyCurve(load_params(params_file or None)).full_j
         self._budget = BudgetParams(
-            spring_energy_full_j=param(
-                "budget.spring_energy_full_j", 9.0, "spring energy at full charge, J", 0.0, 1e3
-            ),
+            spring_energy_full_j=spring_full,
             charge_efficiency=param(
                 "budget.charge_efficiency", 0.25, "battery-to-spring efficiency, 0..1", 0.01, 1.0
             ),

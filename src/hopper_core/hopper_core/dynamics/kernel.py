@@ -607,7 +607,7 @@ def _build_iteration_matrix(
 
 
 @_jit
-def newmark_step_kernel(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
+def newmark_step_kernel(  # noqa: PLR0917
     q: FloatArray,
     v: FloatArray,
     a: FloatArray,
@@ -877,14 +877,14 @@ def _trial_step(  # noqa: PLR0917
 
 
 @_jit
-def advance_phase(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
+def advance_phase(  # noqa: PLR0917
     t0: float,
     q0: FloatArray,
     v0: FloatArray,
     a0: FloatArray,
     f0: FloatArray,
-    a_prev0: FloatArray,
-    has_prev: bool,
+    hist: FloatArray,
+    n_hist: int,
     P: FloatArray,
     mode: IntArray,
     setting: FloatArray,
@@ -901,14 +901,15 @@ def advance_phase(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
     A: FloatArray,
     Fo: FloatArray,
     stats: FloatArray,
-) -> tuple[int, int, int, FloatArray]:
+) -> tuple[int, int, int, int]:
     """Step one contact mode from (t0, q0, q̇0, q̈0, forces0) until a mode event.
 
     Accepted steps go into rows of T, Q, V, A, Fo (the start record is not stored). On a
     crossing the earliest event is located by Illinois regula falsi on the step size, to
-    ``setting[4]`` seconds, and its record is stored last. Returns (rows stored, status, event
-    code or step status, q̈ of the row before the last, for the next step's predictor).
-    ``stats`` accumulates [evaluations, steps, max residual].
+    ``setting[4]`` seconds, and its record is stored last. ``hist`` holds q̈ of the ``n_hist``
+    (0-2) steps before the start, newest first, for the Newton predictor (linear or quadratic
+    extrapolation), and is updated in place. Returns (rows stored, status, event code or step
+    status, the new ``n_hist``). ``stats`` accumulates [evaluations, steps, max residual, event re-steps].
     """
     h = setting[1]
     t_max = setting[2]
@@ -927,30 +928,33 @@ def advance_phase(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
     q = q0.copy()
     v = v0.copy()
     a = a0.copy()
-    a_prev = a_prev0.copy()
-    prev_ok = has_prev
     guess = np.empty(NQ)
     n = 0
     for _ in range(max_steps):
         if t >= t_max:
-            return n, PHASE_TIMEOUT, 0, a_prev
+            return n, PHASE_TIMEOUT, 0, n_hist
         if n >= cap - 1:
-            return n, PHASE_FULL, 0, a_prev
+            return n, PHASE_FULL, 0, n_hist
         for k in range(NQ):
-            guess[k] = 2.0 * a[k] - a_prev[k] if prev_ok else a[k]
+            if n_hist >= 2:
+                guess[k] = 3.0 * (a[k] - hist[0, k]) + hist[1, k]
+            elif n_hist == 1:
+                guess[k] = 2.0 * a[k] - hist[0, k]
+            else:
+                guess[k] = a[k]
         q1, v1, a1, f1, n_eval, status = _trial_step(
             q, v, a, guess, h, t, P, mode, setting, max_iter, jq, jv, W, piv, meta
         )
         stats[0] += n_eval
         stats[1] += 1.0
         if status != STATUS_OK:
-            return n, PHASE_STEP_ERROR, status, a_prev
+            return n, PHASE_STEP_ERROR, status, n_hist
         finite = True
         for k in range(NQ):
             if not (math.isfinite(q1[k]) and math.isfinite(v1[k])):
                 finite = False
         if not finite:
-            return n, PHASE_NONFINITE, 0, a_prev
+            return n, PHASE_NONFINITE, 0, n_hist
         _event_functions(q1, v1, f1, P, mode, mu_s, g_new, codes_new)
         any_cross = False
         for i in range(n_ev):
@@ -980,8 +984,9 @@ def advance_phase(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
                         q, v, a, a, hs, t, P, mode, setting, max_iter, jq, jv, W, piv, meta
                     )
                     stats[0] += n_eval
+                    stats[3] += 1.0
                     if status != STATUS_OK:
-                        return n, PHASE_STEP_ERROR, status, a_prev
+                        return n, PHASE_STEP_ERROR, status, n_hist
                     _event_functions(tq, tv, tf, P, mode, mu_s, g_try, codes_try)
                     gv = g_try[i]
                     if gv < 0.0:
@@ -1011,14 +1016,13 @@ def advance_phase(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
             r = constraint_residual_max(bq, P, mode[0], mode[1], mode[2], setting[0])
             stats[2] = max(stats[2], r)
             n += 1
-            for k in range(NQ):
-                a_prev[k] = a[k]
             if not r <= res_limit:
-                return n, PHASE_RESIDUAL, 0, a_prev
-            return n, PHASE_EVENT, best_kind, a_prev
+                return n, PHASE_RESIDUAL, 0, 0
+            return n, PHASE_EVENT, best_kind, 0
         for k in range(NQ):
-            a_prev[k] = a[k]
-        prev_ok = True
+            hist[1, k] = hist[0, k]
+            hist[0, k] = a[k]
+        n_hist = min(n_hist + 1, 2)
         t = t + h
         q, v, a = q1, v1, a1
         T[n] = t
@@ -1030,7 +1034,7 @@ def advance_phase(  # noqa: PLR0917, PLR0912, PLR0914, PLR0915
         r = constraint_residual_max(q1, P, mode[0], mode[1], mode[2], setting[0])
         stats[2] = max(stats[2], r)
         if not r <= res_limit:
-            return n, PHASE_RESIDUAL, 0, a_prev
+            return n, PHASE_RESIDUAL, 0, n_hist
         for i in range(n_ev):
             g_prev[i] = g_new[i]
-    return n, PHASE_MAX_STEPS, 0, a_prev
+    return n, PHASE_MAX_STEPS, 0, n_hist

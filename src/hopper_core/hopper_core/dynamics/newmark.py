@@ -13,7 +13,6 @@ the step is shortened by regula falsi (Illinois) until the crossing is located t
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -56,7 +55,7 @@ class IntegratorOptions:
     event_tol_s: float = 1e-11
     max_steps: int = 200_000
     residual_limit: float = 1e-8
-    newton_refresh_theta: float = 1e-3
+    newton_refresh_theta: float = 1e-2
 
 
 @dataclass
@@ -103,6 +102,7 @@ class Trajectory:
         self.residual_max = 0.0
         self.iterations = 0
         self.evaluations = 0
+        self.event_steps = 0
         self._chunks: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]] = []
         self._chunk_modes: list[ContactMode] = []
         self._cache: tuple[FloatArray, ...] | None = None
@@ -401,10 +401,12 @@ def run_phase(  # noqa: PLR0917
     V = np.empty((rows, NQ))
     A = np.empty((rows, NQ))
     F = np.empty((rows, 3))
-    stats = np.zeros(3)
+    stats = np.zeros(4)
     stats[2] = traj.residual_max
-    a_prev = rec.a
-    has_prev = False
+    stats[3] = traj.event_steps
+    iterations_before = traj.iterations
+    hist = np.zeros((2, NQ))
+    n_hist = 0
     path = (
         np.zeros(5)
         if ballistic is None
@@ -430,14 +432,14 @@ def run_phase(  # noqa: PLR0917
         setting[7:12] = path
         setting[12] = options.newton_refresh_theta
         evals_before = stats[0]
-        n, status, code, a_prev = kernel.advance_phase(
+        n, status, code, n_hist = kernel.advance_phase(
             rec.t,
             rec.q,
             rec.v,
             rec.a,
             rec.forces,
-            a_prev,
-            has_prev,
+            hist,
+            n_hist,
             dyn.packed,
             flags,
             setting,
@@ -456,8 +458,9 @@ def run_phase(  # noqa: PLR0917
             stats,
         )
         traj.evaluations += int(stats[0] - evals_before)
-        traj.iterations = ws.iterations
+        traj.iterations = iterations_before + ws.iterations
         traj.residual_max = float(stats[2])
+        traj.event_steps = int(stats[3])
         if n:
             traj.extend(T[:n], Q[:n], V[:n], A[:n], F[:n], mode)
             rec = StepRecord(
@@ -469,7 +472,6 @@ def run_phase(  # noqa: PLR0917
                 mode,
             )
         if status == kernel.PHASE_FULL:
-            has_prev = True
             continue
         if status == kernel.PHASE_TIMEOUT:
             return rec, "timeout", traj
@@ -484,8 +486,7 @@ def run_phase(  # noqa: PLR0917
         traj.events.append(EventRecord(rec.t, kind, mode.name, new_mode.name))
         rec = StepRecord(rec.t, q_plus, v_plus, a_plus, f_plus, new_mode)
         traj.append(rec)
-        a_prev = rec.a
-        has_prev = False
+        n_hist = 0
         if new_mode.airborne and stop("liftoff"):
             return rec, "liftoff", traj
 
