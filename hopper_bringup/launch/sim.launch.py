@@ -44,6 +44,30 @@ def generate_launch_description() -> LaunchDescription:
         parameters=[params, {"use_sim_time": True}],
         output="screen",
     )
+    cycle = Node(
+        package="hopper_control",
+        executable="cycle",
+        name="cycle",
+        namespace=namespace,
+        parameters=[params, {"use_sim_time": True}],
+        output="screen",
+    )
+    recorder = Node(
+        package="hopper_bringup",
+        executable="recorder",
+        name="recorder",
+        namespace=namespace,
+        parameters=[params, {"use_sim_time": True}],
+        output="screen",
+    )
+    mission = Node(
+        package="hopper_bringup",
+        executable="mission",
+        name="mission",
+        namespace=namespace,
+        parameters=[params, {"use_sim_time": True}],
+        output="screen",
+    )
     return LaunchDescription(
         [
             DeclareLaunchArgument("namespace", default_value="", description="robot namespace"),
@@ -53,9 +77,16 @@ def generate_launch_description() -> LaunchDescription:
             sim,
             monitor,
             power_monitor,
-            # The simulator is required: when it stops, the whole launch stops (as the launcher does).
+            cycle,
+            recorder,
+            mission,
+            # The simulator and the mission are required: when either stops, the launch stops
+            # (as the rclpy-only launcher does).
             RegisterEventHandler(
                 OnProcessExit(target_action=sim, on_exit=[EmitEvent(event=Shutdown())])
+            ),
+            RegisterEventHandler(
+                OnProcessExit(target_action=mission, on_exit=[EmitEvent(event=Shutdown())])
             ),
         ]
     )

@@ -14,7 +14,7 @@ LAUNCHER = [sys.executable, "-m", "hopper_bringup.launcher"]
 @pytest.mark.parametrize("mode", [[], ["--compose"]], ids=["processes", "composed"])
 def test_emulated_profile_runs_at_rate_and_exits_cleanly(mode: list[str]) -> None:
     out = subprocess.run(
-        [*LAUNCHER, "--profile", "emulated", "--duration", "4", *mode],
+        [*LAUNCHER, "--profile", "emulated", "--duration", "5", *mode],
         capture_output=True,
         text=True,
         timeout=60,
@@ -26,8 +26,10 @@ def test_emulated_profile_runs_at_rate_and_exits_cleanly(mode: list[str]) -> Non
         line for line in text.splitlines() if line.startswith("[monitor]") and "msgs" in line
     )
     rates = dict(re.findall(r"(servo/states|board/state): \d+ msgs, ([\d.]+) Hz", summary))
-    assert float(rates["servo/states"]) == pytest.approx(50.0, rel=0.15), summary
-    assert float(rates["board/state"]) == pytest.approx(20.0, rel=0.15), summary
+    # +-25 %: on 2 shared cores a starved emulator process makes transactions miss their
+    # deadline and be retried, which costs poll cycles (seen: 39 Hz under load 4-5)
+    assert float(rates["servo/states"]) == pytest.approx(50.0, rel=0.25), summary
+    assert float(rates["board/state"]) == pytest.approx(20.0, rel=0.25), summary
     assert "OK" in summary and "STALE" not in summary, summary
     power = next(line for line in text.splitlines() if line.startswith("[power_monitor]"))
     assert "battery 7.60 V" in power, power  # the board emulator's default battery channel

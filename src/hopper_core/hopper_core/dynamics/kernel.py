@@ -596,7 +596,7 @@ def _refresh_jacobians(  # noqa: PLR0917
 
 
 @_jit
-def _build_iteration_matrix(
+def _build_iteration_matrix(  # noqa: PLR0917
     jq: FloatArray, jv: FloatArray, hh4: float, h2: float, W: FloatArray, piv: IntArray
 ) -> bool:
     for i in range(NQ):
@@ -767,7 +767,7 @@ def ballistic_shift(  # noqa: PLR0917
 @_jit
 def toe_height(q: FloatArray, P: FloatArray) -> float:
     """z of the toe (m)."""
-    z = q[7]
+    z = float(q[7])
     for k in range(6):
         z += _term(q[k], P, R_TOE, k)[1]
     return z

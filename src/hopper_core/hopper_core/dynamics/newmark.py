@@ -4,8 +4,9 @@ The paper's "immediate integration": average-acceleration Newmark,
 
     q₊ = q + h q̇ + h²/4 (q̈ + q̈₊),   q̇₊ = q̇ + h/2 (q̈ + q̈₊),   q̈₊ = a(q₊, q̇₊),
 
-solved by fixed-point iteration on q̈₊ (the index-1 system is not stiff at these step sizes).
-Index-3 Newmark on the same problem oscillates and diverges, so after every step the
+solved for q̈₊ by modified Newton with reused Jacobians (fixed-point iteration, used before,
+fails to converge at flight steps of 2 ms). The stepping, event detection and location of each
+contact mode run compiled in :func:`kernel.advance_phase`; transitions run here. Index-3 Newmark on the same problem oscillates and diverges, so after every step the
 positions are projected back onto Φ = Ψ = ground = 0 and the velocities onto the tangent
 space. Contact-mode changes are events: their functions are monitored at every step end and
 the step is shortened by regula falsi (Illinois) until the crossing is located to ``event_tol_s``.
@@ -142,7 +143,7 @@ class Trajectory:
             if self._chunks:
                 self._cache = tuple(np.concatenate([c[i] for c in self._chunks]) for i in range(5))
             else:
-                self._cache = (np.zeros(0),) + tuple(np.zeros((0, n)) for n in (NQ, NQ, NQ, 3))
+                self._cache = (np.zeros(0), *(np.zeros((0, n)) for n in (NQ, NQ, NQ, 3)))
         return self._cache
 
     @property
