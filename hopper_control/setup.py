@@ -27,6 +27,7 @@ setup(
             "monitor = hopper_control.monitor:main",
             "power_monitor = hopper_control.power_monitor:main",
             "cycle = hopper_control.cycle:main",
+            "teleop = hopper_control.teleop:main",
             "servo_driver = hopper_control.servo_driver:main",
             "board_link = hopper_control.board_link:main",
         ],

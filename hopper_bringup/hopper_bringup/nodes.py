@@ -17,6 +17,7 @@ NODE_CLASSES: dict[str, str] = {
     "board_link": "hopper_control.board_link:BoardLinkNode",
     "topic_tool": "hopper_bringup.topic_tool:TopicToolNode",
     "cycle": "hopper_control.cycle:CycleNode",
+    "teleop": "hopper_control.teleop:TeleopNode",
     "mission": "hopper_bringup.mission:MissionNode",
     "recorder": "hopper_bringup.recorder:RecorderNode",
 }

@@ -1,0 +1,54 @@
+"""Teleop drives the cycle: a steer with the deadman held; nothing moves without it."""
+
+from __future__ import annotations
+
+import math
+
+from _ros_helpers import spin_until
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from hopper_control.cycle import CycleNode
+from hopper_control.teleop import TeleopNode
+from hopper_msgs.msg import HopperState, TeleopCommand
+from hopper_sim.sim_node import SimNode
+
+
+def test_teleop_steers_the_robot_only_with_the_deadman(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    sim = SimNode(context=ros_context, parameter_overrides=[Parameter("time_scale", value=2.0)])
+    cycle = CycleNode(
+        context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)]
+    )
+    teleop = TeleopNode(context=ros_context)
+    probe = Node("probe", context=ros_context)
+    commands: list[TeleopCommand] = []
+    states: list[HopperState] = []
+    probe.create_subscription(TeleopCommand, "teleop/command", commands.append, 10)
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    for n in (sim, cycle, teleop, probe):
+        executor.add_node(n)
+    assert spin_until(
+        executor, lambda: bool(states) and states[-1].phase == HopperState.PHASE_IDLE, 10.0
+    )
+
+    for _ in range(6):
+        teleop.press("a")  # 30 degrees to the left
+    teleop.press("t")  # steer, but no deadman: nothing is sent
+    spin_until(executor, lambda: False, 0.5)
+    assert not commands and states[-1].phase == HopperState.PHASE_IDLE
+
+    teleop.press(" ")
+    teleop.press("t")
+
+    def steered() -> bool:
+        teleop.press(" ")  # key repeat of a held space bar
+        return bool(commands) and abs(states[-1].heading - math.radians(30.0)) < 0.02
+
+    assert spin_until(executor, steered, 10.0), states[-1].heading
+    assert any(c.action == TeleopCommand.ACTION_STEER and c.deadman for c in commands)
+    assert [c.sequence for c in commands] == sorted(c.sequence for c in commands)
+    assert abs(sim.world.heading_rad - math.radians(30.0)) < 0.02
