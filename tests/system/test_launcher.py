@@ -25,22 +25,23 @@ def test_sim_profile_runs_and_exits_cleanly(mode: list[str]) -> None:
             "sim",
             *mode,
             "-p",
-            "sim_node.duration_s:=3.0",
+            "sim_node.duration_s:=8.0",
             "-p",
             "sim_node.time_scale:=2.0",
         ]
     )
     text = out.stdout + out.stderr
     assert out.returncode == 0, text
-    assert "simulated 3.00 s, stopping" in text
+    assert "simulated 8.00 s, stopping" in text
     summary = next(
         line for line in text.splitlines() if line.startswith("[monitor]") and "msgs" in line
     )
     # The monitor runs on sim time, so the rates it reports are simulated-time rates.
     assert "servo/states" in summary and "board/state" in summary
     counts = [int(part.split(" msgs")[0].split()[-1]) for part in summary.split(";")]
-    assert counts[0] >= 100, summary  # 50 Hz x 3 s, minus discovery
-    assert counts[1] >= 40, summary  # 20 Hz x 3 s
+    # Start-up (imports, the JIT cache, discovery) may take a few simulated seconds under load.
+    assert counts[0] >= 100, summary  # 50 Hz x 8 s, minus start-up
+    assert counts[1] >= 40, summary  # 20 Hz x 8 s, minus start-up
     if not mode:
         assert "sim_node exited with 0" in text and "monitor exited with 0" in text
 

@@ -50,7 +50,9 @@ class IntegratorOptions:
     """
 
     step_s: float = 2.5e-4
-    flight_step_s: float = 1e-3
+    # The legs leave the ground swinging at ~50 rad/s: touchdown (landing x) converges to
+    # 1e-5 m only at 62.5 us; 1 ms steps are stable but land 82 mm short (docs/dynamics.md).
+    flight_step_s: float = 6.25e-5
     iteration_tol: float = 1e-12
     max_iterations: int = 40
     event_tol_s: float = 1e-11
