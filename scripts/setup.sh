@@ -74,6 +74,17 @@ else
   say "workspace build up to date"
 fi
 
+# --- the takeoff kernel's JIT cache ----------------------------------------------------------
+# numba compiles the integrator on first use (about 25 s) and caches it next to the sources;
+# compiling here keeps that out of the first hop, the first test and the benchmark.
+jit_hash="$(cd "$ROOT/src/hopper_core/hopper_core" && cat dynamics/*.py mechanism/*.py | sha256sum | cut -d' ' -f1)"
+if [ "$(cat "$STATE/jit.sha" 2>/dev/null)" != "$jit_hash" ]; then
+  say "compiling the takeoff kernel (numba, cached on disk; about half a minute once)"
+  "$VENV/bin/python" -c "from hopper_core.dynamics import simulate_hop; from hopper_core.params import load_params; simulate_hop(load_params())" \
+    || die "the takeoff kernel does not compile or run (see above)"
+  echo "$jit_hash" > "$STATE/jit.sha"
+fi
+
 # --- the env file ---------------------------------------------------------------------------
 # Domain ID: stable per checkout (so two checkouts on one machine do not hear each other),
 # 1..100; overridable by the caller. Tests pick their own per run.
