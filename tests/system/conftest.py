@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 import signal
 import subprocess
@@ -20,12 +21,23 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
 Spawn = Callable[..., subprocess.Popen[str]]
+_domains = itertools.count(1)
+
+
+@pytest.fixture(autouse=True)
+def own_domain(monkeypatch: pytest.MonkeyPatch) -> int:
+    """A ROS domain per system test: processes a previous test left behind (or its DDS
+    participants the graph still remembers for a lease period) cannot answer this one."""
+    base = int(os.environ["HOPPER_TEST_DOMAIN_ID"])
+    domain = 1 + (base + next(_domains)) % 100
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    return domain
 
 
 @pytest.fixture
-def ros_context() -> Iterator[Context]:
+def ros_context(own_domain: int) -> Iterator[Context]:
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=own_domain)
     try:
         yield context
     finally:
