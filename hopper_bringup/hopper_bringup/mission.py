@@ -1,6 +1,7 @@
 """Mission node: flies a list of hops through the cycle node's ``hop`` action, then exits.
 
-The main job of ``make run``: it waits for the action server, sends one Hop goal per entry of
+The main job of ``make run``: it waits for the action server and for the robot to report ready
+(``hopper/state`` IDLE or LOCKED), sends one Hop goal per entry of
 ``headings``/``charge_levels``, logs the feedback phase by phase and each result, and sets
 ``finished`` (the launcher stops the stack when a required node exits).
 """
@@ -62,6 +63,8 @@ class MissionNode(Node):
         self._predicted: list[TakeoffReport] = []
         self._simulated: list[TakeoffReport] = []
         self.create_subscription(TakeoffReport, "hopper/takeoff", self._on_takeoff, 10)
+        self._phase: int | None = None
+        self.create_subscription(HopperState, "hopper/state", self._on_state, 10)
         self.finished = False
         self.failed = False
         self._waited_s = 0.0
@@ -79,13 +82,19 @@ class MissionNode(Node):
             f"slide {msg.slide * 1000:.1f} mm, peak Fn {msg.peak_normal_force:.0f} N"
         )
 
+    def _on_state(self, msg: HopperState) -> None:
+        self._phase = msg.phase
+
     def _next(self) -> None:
         if self._busy or self.finished:
             return
-        if not self._client.server_is_ready():
+        ready = self._phase in (HopperState.PHASE_IDLE, HopperState.PHASE_LOCKED)
+        if not self._client.server_is_ready() or not ready:
             self._waited_s += 0.5
             if self._waited_s > self._server_timeout_s:
-                self.get_logger().error("no hop action server: giving up")
+                self.get_logger().error(
+                    "no hop action server, or the robot never reported ready (IDLE/LOCKED): giving up"
+                )
                 self.failed = self.finished = True
             return
         index = len(self._results)
