@@ -11,12 +11,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from hopper_control.runner import run
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import HopperState, TakeoffReport
 
@@ -146,17 +145,6 @@ class MissionNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = MissionNode()
-    try:
-        while rclpy.ok() and not node.finished:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(f"[mission] {node.summary()}", flush=True)
-        failed = node.failed
-        node.destroy_node()
-        rclpy.try_shutdown()
-    if failed:
+    node = run(MissionNode, args, summary=True)
+    if node.failed:
         raise SystemExit(1)

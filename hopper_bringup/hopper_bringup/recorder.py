@@ -13,14 +13,13 @@ import time
 from pathlib import Path
 from typing import IO, Any
 
-import rclpy
 from ament_index_python.packages import get_package_share_directory
 from mcap.writer import CompressionType, Writer
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from hopper_bringup.msgconv import message_class
+from hopper_control.runner import run
 
 PRIMITIVES = {
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
@@ -179,14 +178,4 @@ class RecorderNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = RecorderNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.close()
-        print(f"[recorder] {node.summary()}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(RecorderNode, args, summary=True)

@@ -25,10 +25,10 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
 from rclpy.task import Future
 
+from hopper_control.runner import spin_node
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.board_link import BoardLinkDriver, LinkSettings, LinkState
 from hopper_core.drivers.worker import HardwareWorker
@@ -359,12 +359,8 @@ def main(args: list[str] | None = None) -> None:
     node = BoardLinkNode()
     # One thread is enough: the link I/O runs on the node's worker thread and the outputs
     # service awaits the ACK asynchronously.
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_node(node)
     finally:
         node.release()
         node.destroy_node()

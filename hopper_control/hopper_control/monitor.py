@@ -8,12 +8,11 @@ from __future__ import annotations
 
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from hopper_control.runner import run
 from hopper_core.health import HealthReport, StreamHealth
 from hopper_msgs.msg import BoardState, ServoStates
 
@@ -94,13 +93,4 @@ class MonitorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = MonitorNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(f"[monitor] {node.summary()}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(MonitorNode, args, summary=True)

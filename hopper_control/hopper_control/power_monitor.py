@@ -10,13 +10,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
+from hopper_control.runner import run
 from hopper_core.params import load_params
 from hopper_core.power import (
     BatteryParams,
@@ -236,13 +235,4 @@ class PowerMonitorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = PowerMonitorNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(f"[power_monitor] {node.summary()}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(PowerMonitorNode, args, summary=True)

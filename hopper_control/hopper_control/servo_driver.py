@@ -36,10 +36,10 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
 from rclpy.task import Future
 
+from hopper_control.runner import spin_node
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.servo_bus import Command, Health, ServoBusDriver, ServoReading
 from hopper_core.drivers.servo_config import BusSettings, load_calibration
@@ -477,12 +477,8 @@ def main(args: list[str] | None = None) -> None:
     node = ServoDriverNode()
     # One thread is enough: the hardware I/O runs on the node's worker thread and the services
     # await it asynchronously.
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_node(node)
     finally:
         node.release()  # torque off and port closed, whatever state the node was in
         node.destroy_node()

@@ -12,15 +12,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from hopper_control.convert import takeoff_report
+from hopper_control.runner import run
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import load_params
 from hopper_core.world import BoardReading, ServoReading, ServoSetpoint, ServoSpec
@@ -274,14 +273,4 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = SimNode()
-    try:
-        while rclpy.ok() and not node.finished:
-            rclpy.spin_once(node, timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        print(f"[sim_node] {node.summary()}", flush=True)
-        node.destroy_node()
-        rclpy.try_shutdown()
+    run(SimNode, args, summary=True)

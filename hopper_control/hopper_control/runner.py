@@ -1,0 +1,54 @@
+"""How every node's ``main()`` spins: until done or shut down, with shutdown races made clean.
+
+A SIGINT makes rclpy shut its context down from the signal handler, and an executor that is
+between ``ok()`` and building its wait set (or taking a message) then raises ``RCLError`` or
+``RuntimeError`` instead of returning. That is a clean stop, not a crash: this is the one place
+that tells the two apart, so a node stopped by the launcher exits 0 and a real error still
+surfaces.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+try:  # the pybind module's error type; fall back to RuntimeError, its base
+    from rclpy._rclpy_pybind11 import RCLError
+except ImportError:  # pragma: no cover
+    RCLError = RuntimeError
+
+
+def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
+    """Spin ``node`` on a single-threaded executor until ``done()`` or shutdown."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok() and not (done is not None and done()):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (RCLError, RuntimeError):
+        if node.context.ok():
+            raise  # not a shutdown race: a real error
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+
+
+def run(
+    node_factory: Callable[[], Node], args: list[str] | None = None, summary: bool = False
+) -> Node:
+    """The whole ``main()``: init, build, spin, optional summary line, destroy, shut down."""
+    rclpy.init(args=args)
+    node = node_factory()
+    try:
+        # Nodes that end by themselves (the simulator's duration, a mission) set ``finished``.
+        spin_node(node, lambda: bool(getattr(node, "finished", False)))
+    finally:
+        if summary and hasattr(node, "summary"):
+            print(f"[{node.get_name()}] {node.summary()}", flush=True)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return node
