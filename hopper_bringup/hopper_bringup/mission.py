@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
+from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_control.runner import run
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import HopperState, TakeoffReport
@@ -26,32 +26,31 @@ PHASE_NAMES = {
 }
 
 
+PARAMETERS: dict[str, ParamSpec] = {
+    "headings": (
+        [0.0],
+        T.PARAMETER_DOUBLE_ARRAY,
+        "heading of each hop, rad (map frame, CCW from x)",
+        None,
+    ),
+    "charge_levels": ([1.0], T.PARAMETER_DOUBLE_ARRAY, "charge level of each hop, 0..1", None),
+    "server_timeout_s": (
+        30.0,
+        T.PARAMETER_DOUBLE,
+        "wait for the hop server and a ready robot, s",
+        (1.0, 3600.0),
+    ),
+}
+
+
 class MissionNode(Node):
     """See the module docstring."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("mission", **kwargs)
-        headings = list(
-            self.declare_parameter(
-                "headings",
-                [0.0],
-                ParameterDescriptor(description="heading of each hop, rad (map frame, CCW from x)"),
-            ).value
-        )
-        charges = list(
-            self.declare_parameter(
-                "charge_levels",
-                [1.0],
-                ParameterDescriptor(description="charge level of each hop, 0..1"),
-            ).value
-        )
-        self._server_timeout_s = float(
-            self.declare_parameter(
-                "server_timeout_s",
-                30.0,
-                ParameterDescriptor(description="wait for the hop action server, s"),
-            ).value
-        )
+        p = declare_table(self, PARAMETERS)
+        headings, charges = list(p["headings"]), list(p["charge_levels"])
+        self._server_timeout_s = float(p["server_timeout_s"])
         if len(headings) != len(charges):
             raise ValueError(
                 f"headings ({len(headings)}) and charge_levels ({len(charges)}) differ in length"

@@ -15,10 +15,10 @@ from typing import IO, Any
 
 from ament_index_python.packages import get_package_share_directory
 from mcap.writer import CompressionType, Writer
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from hopper_bringup.msgconv import message_class
+from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_control.runner import run
 
 PRIMITIVES = {
@@ -105,31 +105,32 @@ class McapBag:
         self._writer.finish()
 
 
+PARAMETERS: dict[str, ParamSpec] = {
+    "topics": (
+        ["servo/states", "board/state"],
+        T.PARAMETER_STRING_ARRAY,
+        "topics to record (relative names resolve in the namespace)",
+        None,
+    ),
+    "types": (
+        ["hopper_msgs/msg/ServoStates", "hopper_msgs/msg/BoardState"],
+        T.PARAMETER_STRING_ARRAY,
+        "message type of each entry of topics",
+        None,
+    ),
+    "output_dir": ("out", T.PARAMETER_STRING, "directory of the MCAP files", None),
+    "prefix": ("hopper", T.PARAMETER_STRING, "file name prefix", None),
+}
+
+
 class RecorderNode(Node):
     """Subscribes to ``topics`` (raw CDR) and writes them to ``<output_dir>/<prefix>-<time>.mcap``."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
-        topics = self.declare_parameter(
-            "topics",
-            ["servo/states", "board/state"],
-            ParameterDescriptor(
-                description="topics to record (relative names resolve in the namespace)"
-            ),
-        ).value
-        types = self.declare_parameter(
-            "types",
-            ["hopper_msgs/msg/ServoStates", "hopper_msgs/msg/BoardState"],
-            ParameterDescriptor(description="message type of each entry of topics"),
-        ).value
-        output_dir = Path(
-            self.declare_parameter(
-                "output_dir", "out", ParameterDescriptor(description="directory of the MCAP files")
-            ).value
-        )
-        prefix = self.declare_parameter(
-            "prefix", "hopper", ParameterDescriptor(description="file name prefix")
-        ).value
+        p = declare_table(self, PARAMETERS)
+        topics, types = list(p["topics"]), list(p["types"])
+        output_dir, prefix = Path(p["output_dir"]), str(p["prefix"])
         if len(topics) != len(types):
             raise ValueError(f"topics ({len(topics)}) and types ({len(types)}) differ in length")
         # The file name is the one place a wall-clock date belongs: when the recording was made.

@@ -23,11 +23,12 @@ from typing import Any, TypeVar
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterType
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
 from rclpy.task import Future
 
+from hopper_control.parameters import ParamSpec, declare_table
 from hopper_control.runner import spin_node
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.board_link import BoardLinkDriver, LinkSettings, LinkState
@@ -40,7 +41,7 @@ from hopper_msgs.srv import SetBoardOutputs
 _T = ParameterType
 R = TypeVar("R")
 
-PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
+PARAMETERS: dict[str, ParamSpec] = {
     "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
     "port": ("/dev/ttyACM0", _T.PARAMETER_STRING, "serial device, pty or pyserial URL", None),
     "baud": (115_200, _T.PARAMETER_INTEGER, "link baud rate, bps", (9600, 4_000_000)),
@@ -73,26 +74,12 @@ PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
 }
 
 
-def _descriptor(
-    name: str, ptype: int, text: str, bounds: tuple[float, float] | None
-) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, type=ptype, description=text)
-    if bounds is not None and ptype == _T.PARAMETER_INTEGER:
-        d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=0)]
-    elif bounds is not None and ptype == _T.PARAMETER_DOUBLE:
-        d.floating_point_range = [
-            FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)
-        ]
-    return d
-
-
 class BoardLinkNode(Node):
     """Lifecycle node owning the hopper-link connection to the board (through its worker)."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("board_link", **kwargs)
-        for name, (default, ptype, text, bounds) in PARAMETERS.items():
-            self.declare_parameter(name, default, _descriptor(name, ptype, text, bounds))
+        declare_table(self, PARAMETERS)
         self._group = MutuallyExclusiveCallbackGroup()
         self._service_group = ReentrantCallbackGroup()
         self._wall = SystemClock()

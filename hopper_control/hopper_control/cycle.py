@@ -20,7 +20,6 @@ from typing import Any
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -28,6 +27,7 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from hopper_control.convert import takeoff_report
+from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_control.runner import run
 from hopper_core.cycle import (
     CycleConfig,
@@ -79,58 +79,77 @@ def flight_time_s(result: HopResult) -> float:
     return 2.0 * vz / result.gravity_mps2
 
 
+_D, _I = T.PARAMETER_DOUBLE, T.PARAMETER_INTEGER
+_DEFAULTS = CycleConfig()
+PARAMETERS: dict[str, ParamSpec] = {
+    "screw_id": (_DEFAULTS.screw_id, _I, "bus id of the power-screw servo (wheel mode)", (0, 253)),
+    "pawl_id": (_DEFAULTS.pawl_id, _I, "bus id of the pawl-trip servo", (0, 253)),
+    "righting_id": (_DEFAULTS.righting_id, _I, "bus id of the self-righting servo", (0, 253)),
+    "steering_id": (_DEFAULTS.steering_id, _I, "bus id of the steering servo", (0, 253)),
+    "screw_speed_rad_s": (
+        _DEFAULTS.screw_speed_rad_s,
+        _D,
+        "screw speed while charging, rad/s",
+        (0.01, 10.0),
+    ),
+    "stroke_screw_rad": (
+        _DEFAULTS.stroke_screw_rad,
+        _D,
+        "screw turn for a full nut stroke, rad",
+        (0.1, 1e5),
+    ),
+    "pawl_trip_rad": (
+        _DEFAULTS.pawl_trip_rad,
+        _D,
+        "pawl servo angle that trips the pawl, rad",
+        (-2.6, 2.6),
+    ),
+    "righting_sweep_rad": (
+        _DEFAULTS.righting_sweep_rad,
+        _D,
+        "righting servo sweep, rad",
+        (-2.6, 2.6),
+    ),
+    "steering_ratio": (
+        _DEFAULTS.steering_ratio,
+        _D,
+        "robot yaw per rad of steering servo",
+        (0.01, 100.0),
+    ),
+    "control_rate_hz": (50.0, _D, "control loop rate, Hz", (1.0, 1000.0)),
+    "teleop_timeout_s": (0.5, _D, "teleop deadman times out after this, s", (0.05, 10.0)),
+    "gravity_mps2": (9.81, _D, "gravity for the takeoff prediction, m/s^2", (0.01, 100.0)),
+    "mu_s": (1.1, _D, "static friction assumed for the prediction", (0.0, 10.0)),
+    "mu_d": (0.7, _D, "dynamic friction assumed for the prediction", (0.0, 10.0)),
+    "params_file": ("", T.PARAMETER_STRING, "mechanism parameter YAML; empty = packaged", None),
+}
+_CONFIG_KEYS = (
+    "screw_id",
+    "pawl_id",
+    "righting_id",
+    "steering_id",
+    "screw_speed_rad_s",
+    "stroke_screw_rad",
+    "pawl_trip_rad",
+    "righting_sweep_rad",
+    "steering_ratio",
+)
+
+
 class CycleNode(Node):
     """See the module docstring."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("cycle", **kwargs)
 
-        def param(name: str, default: Any, description: str) -> Any:
-            return self.declare_parameter(
-                name, default, ParameterDescriptor(description=description)
-            ).value
-
-        defaults = CycleConfig()
-        config = CycleConfig(
-            screw_id=param(
-                "screw_id", defaults.screw_id, "bus id of the power-screw servo (wheel mode)"
-            ),
-            pawl_id=param("pawl_id", defaults.pawl_id, "bus id of the pawl-trip servo"),
-            righting_id=param(
-                "righting_id", defaults.righting_id, "bus id of the self-righting servo"
-            ),
-            steering_id=param("steering_id", defaults.steering_id, "bus id of the steering servo"),
-            screw_speed_rad_s=param(
-                "screw_speed_rad_s", defaults.screw_speed_rad_s, "screw speed while charging, rad/s"
-            ),
-            stroke_screw_rad=param(
-                "stroke_screw_rad",
-                defaults.stroke_screw_rad,
-                "screw turn for a full nut stroke, rad",
-            ),
-            pawl_trip_rad=param(
-                "pawl_trip_rad", defaults.pawl_trip_rad, "pawl servo angle that trips the pawl, rad"
-            ),
-            righting_sweep_rad=param(
-                "righting_sweep_rad", defaults.righting_sweep_rad, "righting servo sweep, rad"
-            ),
-            steering_ratio=param(
-                "steering_ratio", defaults.steering_ratio, "robot yaw per rad of steering servo"
-            ),
-        )
-        self._control_period_s = 1.0 / float(
-            param("control_rate_hz", 50.0, "control loop rate, Hz")
-        )
-        self._teleop_timeout_s = float(
-            param("teleop_timeout_s", 0.5, "teleop deadman times out after this, s")
-        )
-        self._gravity = float(
-            param("gravity_mps2", 9.81, "gravity for the takeoff prediction, m/s^2")
-        )
-        self._mu_s = float(param("mu_s", 1.1, "static friction assumed for the prediction"))
-        self._mu_d = float(param("mu_d", 0.7, "dynamic friction assumed for the prediction"))
-        params_file = str(param("params_file", "", "mechanism parameter YAML; empty = packaged"))
-        self._hopper: HopperParams = load_params(params_file or None)
+        p = declare_table(self, PARAMETERS)
+        config = CycleConfig(**{k: p[k] for k in _CONFIG_KEYS})
+        self._control_period_s = 1.0 / float(p["control_rate_hz"])
+        self._teleop_timeout_s = float(p["teleop_timeout_s"])
+        self._gravity = float(p["gravity_mps2"])
+        self._mu_s = float(p["mu_s"])
+        self._mu_d = float(p["mu_d"])
+        self._hopper: HopperParams = load_params(p["params_file"] or None)
         self._spring = SpringEnergyCurve(self._hopper)
         self._ctl = CycleController(config)
         self._board: BoardState | None = None

@@ -9,12 +9,24 @@ from __future__ import annotations
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_control.runner import run
 from hopper_core.health import HealthReport, StreamHealth
 from hopper_msgs.msg import BoardState, ServoStates
+
+PARAMETERS: dict[str, ParamSpec] = {
+    "servo_rate_hz": (50.0, T.PARAMETER_DOUBLE, "expected rate of servo/states, Hz", (0.1, 1000.0)),
+    "board_rate_hz": (20.0, T.PARAMETER_DOUBLE, "expected rate of board/state, Hz", (0.1, 1000.0)),
+    "stale_after_s": (
+        0.5,
+        T.PARAMETER_DOUBLE,
+        "a stream is STALE after this long without a message, s",
+        (0.01, 60.0),
+    ),
+    "diagnostics_period_s": (1.0, T.PARAMETER_DOUBLE, "period of the diagnostics, s", (0.05, 60.0)),
+}
 
 
 class MonitorNode(Node):
@@ -22,28 +34,9 @@ class MonitorNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("monitor", **kwargs)
-        servo_rate = self.declare_parameter(
-            "servo_rate_hz",
-            50.0,
-            ParameterDescriptor(description="expected rate of servo/states, Hz"),
-        ).value
-        board_rate = self.declare_parameter(
-            "board_rate_hz",
-            20.0,
-            ParameterDescriptor(description="expected rate of board/state, Hz"),
-        ).value
-        stale_after = self.declare_parameter(
-            "stale_after_s",
-            0.5,
-            ParameterDescriptor(
-                description="a stream is STALE after this long without a message, s"
-            ),
-        ).value
-        period = self.declare_parameter(
-            "diagnostics_period_s",
-            1.0,
-            ParameterDescriptor(description="period of the diagnostics publication, s"),
-        ).value
+        p = declare_table(self, PARAMETERS)
+        servo_rate, board_rate = p["servo_rate_hz"], p["board_rate_hz"]
+        stale_after, period = p["stale_after_s"], p["diagnostics_period_s"]
         self._streams = {
             "servo/states": StreamHealth(float(servo_rate), float(stale_after)),
             "board/state": StreamHealth(float(board_rate), float(stale_after)),

@@ -11,10 +11,10 @@ import math
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
+from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_control.runner import run
 from hopper_core.params import load_params
 from hopper_core.power import (
@@ -38,8 +38,27 @@ REQUIRED_CHANNELS = (
 )
 
 
-def _range(lo: float, hi: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+_D = T.PARAMETER_DOUBLE
+PARAMETERS: dict[str, ParamSpec] = {
+    "battery.cells": (2, T.PARAMETER_INTEGER, "LiPo cells in series", (1, 12)),
+    "battery.capacity_ah": (1.0, _D, "rated capacity, Ah", (0.01, 100.0)),
+    "battery.internal_resistance_ohm": (0.06, _D, "pack resistance, ohm", (0.0, 5.0)),
+    "solar.area_m2": (0.018, _D, "panel area, m^2", (1e-4, 10.0)),
+    "solar.efficiency": (0.20, _D, "cell efficiency at the maximum power point, 0..1", (0.01, 1.0)),
+    "budget.spring_energy_full_j": (
+        0.0,
+        _D,
+        "spring energy at full charge, J; 0 = from the mechanism model (params_file)",
+        (0.0, 1e3),
+    ),
+    "budget.charge_efficiency": (0.25, _D, "battery-to-spring efficiency, 0..1", (0.01, 1.0)),
+    "budget.charge_time_s": (60.0, _D, "charge time at full charge, s", (0.0, 3600.0)),
+    "budget.electronics_power_w": (0.8, _D, "electronics load while charging, W", (0.0, 100.0)),
+    "budget.reserve_fraction": (0.2, _D, "state of charge kept in reserve, 0..1", (0.0, 0.99)),
+    "charge_level": (1.0, _D, "charge level the budget is for, 0..1", (0.0, 1.0)),
+    "publish_rate_hz": (1.0, _D, "rate of power/* and diagnostics, Hz", (0.01, 100.0)),
+    "params_file": ("", T.PARAMETER_STRING, "mechanism parameter YAML; empty = packaged", None),
+}
 
 
 class PowerMonitorNode(Node):
@@ -48,66 +67,25 @@ class PowerMonitorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("power_monitor", **kwargs)
 
-        def param(name: str, default: Any, description: str, lo: float, hi: float) -> Any:
-            descriptor = ParameterDescriptor(description=description)
-            if isinstance(default, int) and not isinstance(default, bool):
-                descriptor.integer_range = [
-                    IntegerRange(from_value=int(lo), to_value=int(hi), step=1)
-                ]
-            else:
-                descriptor.floating_point_range = _range(lo, hi)
-            return self.declare_parameter(name, default, descriptor).value
-
+        p = declare_table(self, PARAMETERS)
         battery = BatteryParams(
-            cells=param("battery.cells", 2, "LiPo cells in series", 1, 12),
-            capacity_ah=param("battery.capacity_ah", 1.0, "rated capacity, Ah", 0.01, 100.0),
-            internal_resistance_ohm=param(
-                "battery.internal_resistance_ohm", 0.06, "pack resistance, ohm", 0.0, 5.0
-            ),
+            cells=p["battery.cells"],
+            capacity_ah=p["battery.capacity_ah"],
+            internal_resistance_ohm=p["battery.internal_resistance_ohm"],
         )
-        solar = SolarParams(
-            area_m2=param("solar.area_m2", 0.018, "panel area, m^2", 1e-4, 10.0),
-            efficiency=param("solar.efficiency", 0.20, "cell efficiency at MPP, 0..1", 0.01, 1.0),
-        )
-        spring_full = float(
-            param(
-                "budget.spring_energy_full_j",
-                0.0,
-                "spring energy at full charge, J; 0 = from the mechanism model (params_file)",
-                0.0,
-                1e3,
-            )
-        )
-        params_file = str(
-            self.declare_parameter(
-                "params_file",
-                "",
-                ParameterDescriptor(description="mechanism parameter YAML; empty = packaged"),
-            ).value
-        )
+        solar = SolarParams(area_m2=p["solar.area_m2"], efficiency=p["solar.efficiency"])
+        spring_full = float(p["budget.spring_energy_full_j"])
         if spring_full == 0.0:
-            spring_full = SpringEnergyCurve(load_params(params_file or None)).full_j
+            spring_full = SpringEnergyCurve(load_params(p["params_file"] or None)).full_j
         self._budget = BudgetParams(
             spring_energy_full_j=spring_full,
-            charge_efficiency=param(
-                "budget.charge_efficiency", 0.25, "battery-to-spring efficiency, 0..1", 0.01, 1.0
-            ),
-            charge_time_s=param(
-                "budget.charge_time_s", 60.0, "charge time at full charge, s", 0.0, 3600.0
-            ),
-            electronics_power_w=param(
-                "budget.electronics_power_w", 0.8, "electronics load while charging, W", 0.0, 100.0
-            ),
-            reserve_fraction=param(
-                "budget.reserve_fraction", 0.2, "state of charge kept in reserve, 0..1", 0.0, 0.99
-            ),
+            charge_efficiency=p["budget.charge_efficiency"],
+            charge_time_s=p["budget.charge_time_s"],
+            electronics_power_w=p["budget.electronics_power_w"],
+            reserve_fraction=p["budget.reserve_fraction"],
         )
-        self._charge_level = float(
-            param("charge_level", 1.0, "charge level the budget is for, 0..1", 0.0, 1.0)
-        )
-        rate = float(
-            param("publish_rate_hz", 1.0, "rate of power/* and diagnostics, Hz", 0.01, 100.0)
-        )
+        self._charge_level = float(p["charge_level"])
+        rate = float(p["publish_rate_hz"])
         self._battery_params = battery
         self._soc = SocEstimator(battery)
         self._solar = SolarTracker(solar)

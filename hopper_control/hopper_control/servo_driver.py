@@ -30,15 +30,13 @@ from ament_index_python.packages import get_package_share_directory
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
     ParameterType,
 )
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.lifecycle import Node, State, TransitionCallbackReturn
 from rclpy.task import Future
 
+from hopper_control.parameters import ParamSpec, declare_table
 from hopper_control.runner import spin_node
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.drivers.servo_bus import Command, Health, ServoBusDriver, ServoReading
@@ -61,7 +59,7 @@ def _default_calibration() -> str:
 
 
 # name: (default, type, description with units, range (lo, hi) or None)
-PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
+PARAMETERS: dict[str, ParamSpec] = {
     "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
     "port": ("/dev/ttyUSB0", _T.PARAMETER_STRING, "serial device, pty or pyserial URL", None),
     "baud": (
@@ -121,26 +119,12 @@ PARAMETERS: dict[str, tuple[Any, int, str, tuple[float, float] | None]] = {
 }
 
 
-def _descriptor(
-    name: str, ptype: int, text: str, bounds: tuple[float, float] | None
-) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=name, type=ptype, description=text)
-    if bounds is not None and ptype == _T.PARAMETER_INTEGER:
-        d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=0)]
-    elif bounds is not None and ptype == _T.PARAMETER_DOUBLE:
-        d.floating_point_range = [
-            FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)
-        ]
-    return d
-
-
 class ServoDriverNode(Node):
     """Lifecycle node owning one CDS5500 bus (through its hardware worker thread)."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("servo_driver", **kwargs)
-        for name, (default, ptype, text, bounds) in PARAMETERS.items():
-            self.declare_parameter(name, default, _descriptor(name, ptype, text, bounds))
+        declare_table(self, PARAMETERS)
         self._group = MutuallyExclusiveCallbackGroup()
         self._service_group = ReentrantCallbackGroup()  # services wait; nothing else does
         self._wall = SystemClock()

@@ -17,13 +17,23 @@ import tty
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
+from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_core.teleop import TeleopState
 from hopper_core.teleop.keys import HELP
 from hopper_msgs.msg import TeleopCommand
+
+PARAMETERS: dict[str, ParamSpec] = {
+    "rate_hz": (10.0, T.PARAMETER_DOUBLE, "command rate, Hz", (1.0, 100.0)),
+    "deadman_hold_s": (
+        0.6,
+        T.PARAMETER_DOUBLE,
+        "deadman stays alive this long per press, s",
+        (0.05, 5.0),
+    ),
+}
 
 
 class TeleopNode(Node):
@@ -31,18 +41,8 @@ class TeleopNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("teleop", **kwargs)
-        rate = float(
-            self.declare_parameter(
-                "rate_hz", 10.0, ParameterDescriptor(description="command rate, Hz")
-            ).value
-        )
-        hold = float(
-            self.declare_parameter(
-                "deadman_hold_s",
-                0.6,
-                ParameterDescriptor(description="deadman stays alive this long per press, s"),
-            ).value
-        )
+        p = declare_table(self, PARAMETERS)
+        rate, hold = float(p["rate_hz"]), float(p["deadman_hold_s"])
         self._state = TeleopState(hold_s=hold)
         self._lock = threading.Lock()
         self._pub = self.create_publisher(TeleopCommand, "teleop/command", 10)

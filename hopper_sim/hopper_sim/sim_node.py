@@ -14,11 +14,11 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from hopper_control.convert import takeoff_report
+from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_control.runner import run
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import load_params
@@ -73,79 +73,84 @@ def board_state_msg(reading: BoardReading, stamp: Time) -> BoardState:
     return msg
 
 
+_D = T.PARAMETER_DOUBLE
+_W = WorldParams()
+PARAMETERS: dict[str, ParamSpec] = {
+    "servo_ids": ([1, 2, 3, 4], T.PARAMETER_INTEGER_ARRAY, "bus IDs of the simulated servos", None),
+    "servo_names": (
+        ["screw", "pawl", "righting", "steering"],
+        T.PARAMETER_STRING_ARRAY,
+        "joint names, one per servo_ids entry",
+        None,
+    ),
+    "servo_modes": (
+        [1, 0, 0, 0],
+        T.PARAMETER_INTEGER_ARRAY,
+        "start-up mode per servo: 0 joint, 1 wheel",
+        None,
+    ),
+    "physics_rate_hz": (1000.0, _D, "world step rate, Hz", (1.0, 1e5)),
+    "servo_rate_hz": (50.0, _D, "servo/states rate, Hz (sim time)", (0.1, 1000.0)),
+    "board_rate_hz": (20.0, _D, "board/state rate, Hz (sim time)", (0.1, 1000.0)),
+    "time_scale": (1.0, _D, "simulated seconds per wall second", (0.01, 100.0)),
+    "duration_s": (
+        0.0,
+        _D,
+        "stop after this much simulated time, s; 0 = run until stopped",
+        (0.0, 1e7),
+    ),
+    "stroke_time_s": (
+        _W.stroke_time_s,
+        _D,
+        "nut end stop to end stop at no-load screw speed, s",
+        (0.1, 3600.0),
+    ),
+    "pawl_trip_rad": (
+        _W.pawl_trip_rad,
+        _D,
+        "pawl servo angle that trips the pawl, rad",
+        (-2.6, 2.6),
+    ),
+    "righting_angle_rad": (
+        _W.righting_angle_rad,
+        _D,
+        "righting servo angle that rights the robot, rad",
+        (-2.6, 2.6),
+    ),
+    "gravity_mps2": (_W.gravity_mps2, _D, "gravity, m/s^2 (Moon 1.62, Mars 3.71)", (0.01, 100.0)),
+    "mu_s": (_W.mu_s, _D, "static friction of foot on ground", (0.0, 10.0)),
+    "mu_d": (_W.mu_d, _D, "dynamic friction of foot on ground", (0.0, 10.0)),
+    "initial_soc": (_W.initial_soc, _D, "battery state of charge at start, 0..1", (0.01, 1.0)),
+    "solar_power_w": (_W.solar_power_w, _D, "power the panel delivers, W", (0.0, 1000.0)),
+    "params_file": ("", T.PARAMETER_STRING, "mechanism parameter YAML; empty = packaged", None),
+}
+_WORLD_KEYS = (
+    "stroke_time_s",
+    "pawl_trip_rad",
+    "righting_angle_rad",
+    "gravity_mps2",
+    "mu_s",
+    "mu_d",
+    "initial_soc",
+    "solar_power_w",
+)
+
+
 class SimNode(Node):
     """Owns a :class:`HopperWorld`, steps it on a wall timer, publishes what hardware would."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("sim_node", **kwargs)
 
-        def param(name: str, default: Any, description: str) -> Any:
-            return self.declare_parameter(
-                name, default, ParameterDescriptor(description=description)
-            ).value
-
-        ids = list(param("servo_ids", [1, 2, 3, 4], "bus IDs of the simulated servos"))
-        names = list(
-            param(
-                "servo_names",
-                ["screw", "pawl", "righting", "steering"],
-                "joint names, one per servo_ids entry",
-            )
-        )
-        modes = list(
-            param("servo_modes", [1, 0, 0, 0], "start-up mode per servo: 0 joint, 1 wheel")
-        )
-        self._physics_rate_hz = float(param("physics_rate_hz", 1000.0, "world step rate, Hz"))
-        self._servo_rate_hz = float(
-            param("servo_rate_hz", 50.0, "servo/states rate, Hz (sim time)")
-        )
-        self._board_rate_hz = float(param("board_rate_hz", 20.0, "board/state rate, Hz (sim time)"))
-        self._time_scale = float(
-            param("time_scale", 1.0, "simulated seconds per wall second (> 0)")
-        )
-        self._duration_s = float(
-            param(
-                "duration_s", 0.0, "stop after this much simulated time, s; 0 = run until stopped"
-            )
-        )
-        defaults = WorldParams()
-        world_params = WorldParams(
-            stroke_time_s=float(
-                param(
-                    "stroke_time_s",
-                    defaults.stroke_time_s,
-                    "nut end stop to end stop at no-load screw speed, s",
-                )
-            ),
-            pawl_trip_rad=float(
-                param(
-                    "pawl_trip_rad",
-                    defaults.pawl_trip_rad,
-                    "pawl servo angle that trips the pawl, rad",
-                )
-            ),
-            righting_angle_rad=float(
-                param(
-                    "righting_angle_rad",
-                    defaults.righting_angle_rad,
-                    "righting servo angle that rights the robot, rad",
-                )
-            ),
-            gravity_mps2=float(
-                param(
-                    "gravity_mps2", defaults.gravity_mps2, "gravity, m/s^2 (Moon 1.62, Mars 3.71)"
-                )
-            ),
-            mu_s=float(param("mu_s", defaults.mu_s, "static friction of foot on ground")),
-            mu_d=float(param("mu_d", defaults.mu_d, "dynamic friction of foot on ground")),
-            initial_soc=float(
-                param("initial_soc", defaults.initial_soc, "battery state of charge at start, 0..1")
-            ),
-            solar_power_w=float(
-                param("solar_power_w", defaults.solar_power_w, "power the panel delivers, W")
-            ),
-        )
-        params_file = str(param("params_file", "", "mechanism parameter YAML; empty = packaged"))
+        p = declare_table(self, PARAMETERS)
+        ids, names, modes = list(p["servo_ids"]), list(p["servo_names"]), list(p["servo_modes"])
+        self._physics_rate_hz = float(p["physics_rate_hz"])
+        self._servo_rate_hz = float(p["servo_rate_hz"])
+        self._board_rate_hz = float(p["board_rate_hz"])
+        self._time_scale = float(p["time_scale"])
+        self._duration_s = float(p["duration_s"])
+        world_params = WorldParams(**{k: float(p[k]) for k in _WORLD_KEYS})
+        params_file = str(p["params_file"])
         if not (len(ids) == len(names) == len(modes)):
             raise ConfigError(
                 f"servo_ids, servo_names and servo_modes must have equal length, got "
@@ -182,6 +187,10 @@ class SimNode(Node):
         self.create_subscription(ServoCommands, "servo/commands", self._on_commands, 10)
         self.create_timer(1.0 / self._servo_rate_hz / self._time_scale, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
+        self.get_logger().info(
+            f"ready: {len(ids)} servos, physics {self._physics_rate_hz:.0f} Hz, "
+            f"time scale {self._time_scale:g}"
+        )
 
     @property
     def sim_time_s(self) -> float:

@@ -13,7 +13,9 @@ TOPIC = [sys.executable, "-m", "hopper_bringup.topic_tool"]
 
 def test_list_echo_hz_pub_against_the_sim(spawn: Spawn) -> None:
     # Node modules are console_scripts targets with no __main__ block: call main() directly.
-    spawn([sys.executable, "-c", "from hopper_sim.sim_node import main; main()"])
+    spawn(
+        [sys.executable, "-c", "from hopper_sim.sim_node import main; main()"], ready_line="ready:"
+    )
     listed = subprocess.run(
         [*TOPIC, "list", "--wait", "3"], check=False, capture_output=True, text=True, timeout=60
     )
