@@ -11,7 +11,10 @@ Prints, with best and median of repeated runs (the machine is shared, so both ma
   (release → liftoff, same start record, same event logic) integrated by both, timings
   interleaved in one run. Accuracy is the takeoff COM velocity against a DOP853 run at
   rtol 1e-12. Radau gets the fastest of its half-decade tolerances 1e-2 … 1e-9 that is at
-  least as accurate as ours, so the ratio is never flattered by an over-tight Radau.
+  least as accurate as ours, so the ratio is never flattered by an over-tight Radau;
+- a work-precision table: ours at h = 1, 0.5, 0.25 and 0.125 ms and Radau at every rtol
+  1e-2 … 1e-9 (error, best/median wall time), and for each of our step sizes the ratio to the
+  fastest Radau run at least as accurate; then whether the 5x goal is met at the default step.
 
 Both sides evaluate the same fused index-1 kernel (``HopperDynamics.solve`` →
 ``kernel.index1``); Radau reaches it through ``index1_rhs`` from Python, as SciPy requires.
@@ -34,10 +37,14 @@ import numpy as np
 from hopper_core.dynamics import IntegratorOptions, simulate_hop
 from hopper_core.dynamics.hop import build_dynamics, initial_record
 from hopper_core.dynamics.newmark import run_phase
-from hopper_core.dynamics.reference import reference_takeoff
+from hopper_core.dynamics.reference import ReferenceResult, reference_takeoff
 from hopper_core.params import load_params
 
 REPEATS = 7
+HEADLINE_REPEATS = 11
+GOAL = 5.0  #: the issue's goal for Radau / ours at equal accuracy
+#: Our step sizes in the work-precision table (the default is 2.5e-4 s).
+OUR_STEPS = (1e-3, 5e-4, 2.5e-4, 1.25e-4)
 FIRST_CALL = (
     "import time; t0 = time.perf_counter();"
     "from hopper_core.dynamics import simulate_hop; from hopper_core.params import load_params;"
@@ -140,21 +147,59 @@ def main() -> None:
         f"{full.steps} steps, {full.evaluations} evaluations"
     )
 
-    # Radau: fastest tolerance at least as accurate as ours.
-    best: tuple[float, float, float, int] | None = None
-    for rtol in (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 1e-7, 1e-8, 1e-9):
-        rr = reference_takeoff(dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2)
-        e = rel_err(rr.liftoff.q, rr.liftoff.v)
-        if e > e_ours:
+    # Work-precision: ours at four step sizes, Radau at every tolerance, same start and events.
+    radau_rtols = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 1e-7, 1e-8, 1e-9)
+    ours_rows: list[tuple[float, float, tuple[float, float], int, int]] = []
+    for h in OUR_STEPS:
+        o_h = IntegratorOptions(step_s=h)
+
+        def run_h(o_h: IntegratorOptions = o_h) -> object:
+            return run_phase(dyn, start, o_h, lambda k: k == "liftoff", t_max_s=2.0)
+
+        lift_h, _, traj_h = run_phase(dyn, start, o_h, lambda k: k == "liftoff", t_max_s=2.0)
+        ours_rows.append(
+            (h, rel_err(lift_h.q, lift_h.v), timed(REPEATS, run_h), len(traj_h), traj_h.evaluations)
+        )
+    radau_rows: list[tuple[float, float, tuple[float, float], int]] = []
+    for rtol in radau_rtols:
+
+        def run_r(rtol: float = rtol) -> ReferenceResult:
+            return reference_takeoff(dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2)
+
+        rr = run_r()
+        radau_rows.append(
+            (rtol, rel_err(rr.liftoff.q, rr.liftoff.v), timed(5, run_r), rr.rhs_evaluations)
+        )
+
+    def fastest_radau(err: float) -> tuple[float, float, tuple[float, float], int] | None:
+        """The fastest (best time) Radau run at least as accurate as ``err``."""
+        ok = [row for row in radau_rows if row[1] <= err]
+        return min(ok, key=lambda row: row[2][0]) if ok else None
+
+    print("work-precision (takeoff release -> liftoff; error = takeoff COM velocity vs DOP853):")
+    print("  Radau (same compiled rhs, same start and events):")
+    for rtol, e, t_row, nfev in radau_rows:
+        print(
+            f"    rtol {rtol:7.0e}: error {e:.2e}, best {t_row[0] * 1e3:7.2f} ms, "
+            f"median {t_row[1] * 1e3:7.2f} ms, {nfev} rhs calls"
+        )
+    print("  ours (Newmark), with the fastest Radau at least as accurate and the ratio of times:")
+    for h, e, t_h, n_st, n_ev in ours_rows:
+        match = fastest_radau(e)
+        head = (
+            f"    h {h * 1e3:6.4f} ms: error {e:.2e}, best {t_h[0] * 1e3:6.2f} ms, "
+            f"median {t_h[1] * 1e3:6.2f} ms, {n_st} steps, {n_ev / n_st:.2f} evals/step"
+        )
+        if match is None:
+            print(head + "; no Radau tolerance tried is this accurate")
             continue
-        t_r = timed(
-            3,
-            lambda rtol=rtol: reference_takeoff(  # type: ignore[misc]
-                dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2
-            ),
-        )[0]
-        if best is None or t_r < best[2]:
-            best = (rtol, e, t_r, rr.rhs_evaluations)
+        print(
+            head + f"; Radau rtol {match[0]:.0e} (error {match[1]:.2e}): "
+            f"ratio best {match[2][0] / t_h[0]:.1f}x, median {match[2][1] / t_h[1]:.1f}x"
+        )
+
+    # Headline: our default step vs the fastest Radau at least as accurate, interleaved.
+    best = fastest_radau(e_ours)
     assert best is not None, "no Radau tolerance reached our accuracy"
     rtol, e_radau, _, nfev = best
 
@@ -162,27 +207,34 @@ def main() -> None:
         return reference_takeoff(dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2)
 
     # Side by side, interleaved, so both see the same machine load.
-    t_o: list[float] = []
-    t_r: list[float] = []
-    for _ in range(REPEATS):
-        t_o.append(timed(1, ours)[0])
-        t_r.append(timed(1, radau)[0])
-    o = (min(t_o), statistics.median(t_o))
-    r = (min(t_r), statistics.median(t_r))
+    times_o: list[float] = []
+    times_r: list[float] = []
+    for _ in range(HEADLINE_REPEATS):
+        times_o.append(timed(1, ours)[0])
+        times_r.append(timed(1, radau)[0])
+    o = (min(times_o), statistics.median(times_o))
+    rt = (min(times_r), statistics.median(times_r))
     print(
         f"takeoff integration, ours (Newmark h={opts.step_s * 1e3:g} ms): {ms(o)}; "
         f"error {e_ours:.2e}; {n_steps} steps, {n_eval} evaluations "
-        f"({n_eval / n_steps:.1f}/step incl. {traj.event_steps} event re-steps), "
+        f"({n_eval / n_steps:.2f}/step incl. {traj.event_steps} event re-steps), "
         f"{o[0] / n_steps * 1e6:.1f} us/step, {o[0] / n_eval * 1e6:.2f} us/evaluation"
     )
     print(
-        f"takeoff integration, Radau rtol={rtol:g}: {ms(r)}; error {e_radau:.2e}; "
-        f"{nfev} rhs calls, {r[0] / nfev * 1e6:.1f} us/rhs call"
+        f"takeoff integration, Radau rtol={rtol:g}: {ms(rt)}; error {e_radau:.2e}; "
+        f"{nfev} rhs calls, {rt[0] / nfev * 1e6:.1f} us/rhs call"
     )
+    ratio_best, ratio_median = rt[0] / o[0], rt[1] / o[1]
     print(
-        f"ratio Radau / ours (takeoff, equal accuracy): best {r[0] / o[0]:.1f}x, "
-        f"median {r[1] / o[1]:.1f}x"
+        f"ratio Radau / ours (takeoff, equal accuracy, default step): best {ratio_best:.1f}x, "
+        f"median {ratio_median:.1f}x"
     )
+    verdict = (
+        "MET"
+        if min(ratio_best, ratio_median) >= GOAL
+        else ("met on best times only" if ratio_best >= GOAL else "NOT MET")
+    )
+    print(f"goal >= {GOAL:g}x at the default accuracy: {verdict}")
     print(f"load average: {os.getloadavg()[0]:.2f}")
 
 

@@ -156,6 +156,7 @@ class CycleNode(Node):
         self._servos: ServoStates | None = None
         self._teleop: TeleopCommand | None = None
         self._teleop_seen_s = -math.inf
+        self._teleop_operation = False  # the running operation was started by teleop
         self._hop_count = 0
         self._prediction: Future[HopResult] | None = None
         self._predicted: HopResult | None = None
@@ -222,7 +223,8 @@ class CycleNode(Node):
         online = all(i in by_id and by_id[i].online for i in needed)
         di = board.digital_inputs
         deadman = True
-        if self._teleop is not None and self._ctl.busy:
+        if self._teleop is not None and self._teleop_operation and self._ctl.busy:
+            # Age by arrival on this node's clock: the teleop's stamps may be on another clock.
             fresh = self._now_s() - self._teleop_seen_s <= self._teleop_timeout_s
             deadman = fresh and self._teleop.deadman
         screw = by_id.get(c.screw_id)
@@ -247,14 +249,15 @@ class CycleNode(Node):
         sensors = self.sensors()
         if sensors is None:
             return
-        was_teleop = self._teleop is not None and self._ctl.busy
-        if (
-            was_teleop
+        if not self._ctl.busy:
+            self._teleop_operation = False
+        elif (
+            self._teleop_operation
             and not sensors.deadman
             and self._ctl.phase in (Phase.RETRACT, Phase.CHARGE, Phase.STEERING)
         ):
             self._ctl.abort(sensors, "teleop deadman released")
-            self._teleop = None
+            self._teleop_operation = False
         setpoints = self._ctl.update(sensors)
         self._predict_if_needed()
         if setpoints:
@@ -548,8 +551,11 @@ class CycleNode(Node):
         self._diag_pub.publish(array)
 
     def _on_teleop(self, msg: TeleopCommand) -> None:
-        if self._teleop is not None and msg.sequence <= self._teleop.sequence and msg.sequence != 0:
-            return  # a delayed duplicate
+        last = self._teleop
+        if last is not None and msg.sequence <= last.sequence:
+            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            if stamp <= (last.header.stamp.sec, last.header.stamp.nanosec):
+                return  # a delayed duplicate (a restarted teleop counts again from 1, later)
         self._teleop = msg
         self._teleop_seen_s = self._now_s()
         if msg.action == TeleopCommand.ACTION_NONE:
@@ -578,7 +584,10 @@ class CycleNode(Node):
             return
         if self._ctl.operation is operation:
             return  # held key: the operation is already running
-        self._begin(operation, charge_level=msg.charge_level, heading_rad=msg.heading)
+        code, _message, _future = self._begin(
+            operation, charge_level=msg.charge_level, heading_rad=msg.heading
+        )
+        self._teleop_operation = code == ErrorCode.NONE
 
     def destroy_node(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)

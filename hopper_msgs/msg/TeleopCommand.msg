@@ -1,6 +1,7 @@
 # Operator command from the teleop node, 10 Hz while a key/button is held.
-# The cycle refuses motion when deadman is false, when the stamp is older than its timeout, or when
-# sequence goes backwards (a delayed duplicate).
+# The cycle refuses motion when deadman is false, and aborts a teleoperated motion when no command
+# arrived within its timeout (by arrival time: stamps may be on another clock); it drops a message
+# whose sequence and stamp are both not newer than the last one (a delayed duplicate).
 uint8 ACTION_NONE=0            # heartbeat only: keep the deadman alive
 uint8 ACTION_STEER=1           # turn to heading
 uint8 ACTION_CHARGE=2          # retract and charge to charge_level, then hold LOCKED

@@ -52,3 +52,41 @@ def test_teleop_steers_the_robot_only_with_the_deadman(
     assert any(c.action == TeleopCommand.ACTION_STEER and c.deadman for c in commands)
     assert [c.sequence for c in commands] == sorted(c.sequence for c in commands)
     assert abs(sim.world.heading_rad - math.radians(30.0)) < 0.02
+
+
+def test_releasing_the_deadman_aborts_a_teleoperated_charge(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    sim = SimNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("time_scale", value=2.0),
+            Parameter("stroke_time_s", value=4.0),
+        ],
+    )
+    cycle = CycleNode(
+        context=ros_context, parameter_overrides=[Parameter("use_sim_time", value=True)]
+    )
+    teleop = TeleopNode(context=ros_context)
+    probe = Node("probe", context=ros_context)
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    for n in (sim, cycle, teleop, probe):
+        executor.add_node(n)
+    assert spin_until(
+        executor, lambda: bool(states) and states[-1].phase == HopperState.PHASE_IDLE, 10.0
+    )
+    teleop.press(" ")
+    teleop.press("c")
+
+    def retracting() -> bool:
+        teleop.press(" ")
+        return states[-1].phase == HopperState.PHASE_RETRACT
+
+    assert spin_until(executor, retracting, 5.0)
+    # The operator lets go: no more deadman presses. The cycle stops the screw and holds.
+    assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_IDLE, 5.0)
+    nut = sim.world.nut
+    spin_until(executor, lambda: False, 0.5)
+    assert sim.world.nut == nut  # the screw really stopped
+    assert 0.0 < nut < 1.0  # it had started to retract
