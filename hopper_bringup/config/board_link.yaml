@@ -1,4 +1,4 @@
-board_link:
+/**/board_link:
   ros__parameters:
     autostart: true
     port: /dev/serial/by-id/usb-hopper-multiflex2   # the board's USB serial, by id

@@ -1,14 +1,14 @@
 # Parameters of the nodes around the real drivers in profile "emulated" (the drivers' own
 # settings: servo_driver.yaml, board_link.yaml; their ports come from the profile per run).
 # The monitor runs on wall time here: the rates it reports are real rates.
-monitor:
+/**/monitor:
   ros__parameters:
     servo_rate_hz: 50.0
     board_rate_hz: 20.0
     stale_after_s: 0.5
     diagnostics_period_s: 1.0
 
-power_monitor:
+/**/power_monitor:
   ros__parameters:
     battery:
       cells: 2                     # 2S LiPo, 7.4 V nominal

@@ -1,4 +1,4 @@
-servo_driver:
+/**/servo_driver:
   ros__parameters:
     autostart: true
     port: /dev/serial/by-id/usb-hopper-servo-bus   # adapter by id, so a replug finds it again

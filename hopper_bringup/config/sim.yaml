@@ -1,5 +1,5 @@
 # Parameters of the simulated robot and the nodes running against it (profile "sim").
-sim_node:
+/**/sim_node:
   ros__parameters:
     servo_ids: [1, 2, 3, 4]
     servo_names: [screw, pawl, righting, steering]
@@ -19,14 +19,14 @@ sim_node:
     solar_power_w: 1.0             # W from the panel
     params_file: ""                # mechanism parameters; "" = hopper_core's packaged file
 
-monitor:
+/**/monitor:
   ros__parameters:
     servo_rate_hz: 50.0
     board_rate_hz: 20.0
     stale_after_s: 0.5
     diagnostics_period_s: 1.0
 
-power_monitor:
+/**/power_monitor:
   ros__parameters:
     battery:
       cells: 2                     # 2S LiPo, 7.4 V nominal
@@ -45,7 +45,7 @@ power_monitor:
     publish_rate_hz: 1.0           # Hz
     params_file: ""                # mechanism parameters (spring energy); "" = packaged
 
-cycle:
+/**/cycle:
   ros__parameters:
     screw_id: 1
     pawl_id: 2
@@ -57,13 +57,14 @@ cycle:
     righting_sweep_rad: 2.3        # rad, beyond the sim's 2.0 righting angle
     steering_ratio: 1.0            # robot yaw per rad of steering servo
     control_rate_hz: 50.0          # Hz
-    teleop_timeout_s: 0.5          # s
+    teleop_timeout_s: 0.5          # s, steady clock
+    sensor_timeout_s: 0.5          # s, steady clock: older board/servo states = offline
     gravity_mps2: 9.81             # for the takeoff prediction
     mu_s: 1.1
     mu_d: 0.7
     params_file: ""
 
-recorder:
+/**/recorder:
   ros__parameters:
     topics: [servo/states, servo/commands, board/state, hopper/state, hopper/takeoff, power/budget]
     types:
@@ -76,8 +77,9 @@ recorder:
     output_dir: out                # relative to the working directory
     prefix: sim
 
-mission:
+/**/mission:
   ros__parameters:
     headings: [0.0, 0.8]           # rad: straight ahead, then 46 deg to the left
     charge_levels: [1.0, 0.6]      # a full hop, then a shorter one
     server_timeout_s: 30.0
+    hop_timeout_s: 300.0           # s of node time for one hop, goal to result

@@ -285,7 +285,10 @@ def _spin_composed(
             if callable(summary):
                 print(f"[{node.get_name()}] {summary()}", flush=True)
         executor.shutdown()
-        return 0
+        failed = [n.get_name() for n in nodes if getattr(n, "failed", False)]
+        if failed:
+            print(f"[launcher] failed: {', '.join(failed)}", flush=True)
+        return 1 if failed else 0
     finally:
         for node in nodes:
             release = getattr(node, "release", None)

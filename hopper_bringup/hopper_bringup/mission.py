@@ -34,6 +34,12 @@ PARAMETERS: dict[str, ParamSpec] = {
         None,
     ),
     "charge_levels": ([1.0], T.PARAMETER_DOUBLE_ARRAY, "charge level of each hop, 0..1", None),
+    "hop_timeout_s": (
+        300.0,
+        T.PARAMETER_DOUBLE,
+        "longest wait for one hop's result, s",
+        (1.0, 86400.0),
+    ),
     "server_timeout_s": (
         30.0,
         T.PARAMETER_DOUBLE,
@@ -51,6 +57,8 @@ class MissionNode(Node):
         p = declare_table(self, PARAMETERS)
         headings, charges = list(p["headings"]), list(p["charge_levels"])
         self._server_timeout_s = float(p["server_timeout_s"])
+        self._hop_timeout_s = float(p["hop_timeout_s"])
+        self._hop_started_s = 0.0
         if len(headings) != len(charges):
             raise ValueError(
                 f"headings ({len(headings)}) and charge_levels ({len(charges)}) differ in length"
@@ -84,7 +92,15 @@ class MissionNode(Node):
         self._phase = msg.phase
 
     def _next(self) -> None:
-        if self._busy or self.finished:
+        if self.finished:
+            return
+        if self._busy:
+            waited = self.get_clock().now().nanoseconds * 1e-9 - self._hop_started_s
+            if waited > self._hop_timeout_s:
+                self.get_logger().error(
+                    f"no result for hop {len(self._results) + 1} after {waited:.0f} s"
+                )
+                self.failed = self.finished = True
             return
         ready = self._phase in (HopperState.PHASE_IDLE, HopperState.PHASE_LOCKED)
         if not self._client.server_is_ready() or not ready:
@@ -104,6 +120,7 @@ class MissionNode(Node):
             f"hop {index + 1}/{len(self._plan)}: heading {heading:.2f} rad, charge {charge:.2f}"
         )
         self._busy = True
+        self._hop_started_s = self.get_clock().now().nanoseconds * 1e-9
         future = self._client.send_goal_async(
             Hop.Goal(heading=float(heading), charge_level=float(charge)),
             feedback_callback=self._on_feedback,

@@ -78,7 +78,12 @@ class Profile:
         merged: dict[str, Any] = {}
         for path in self.parameter_files:
             data = load_parameter_file(path)
-            section = data.get(node_name) or data.get("/" + node_name) or {}
+            section = (
+                data.get(WILDCARD + node_name)
+                or data.get(node_name)
+                or data.get("/" + node_name)
+                or {}
+            )
             merged.update(flatten_parameters(section.get("ros__parameters", {})))
         return merged
 
@@ -100,6 +105,16 @@ def share_dir() -> Path:
         return Path(get_package_share_directory("hopper_bringup"))
     except (LookupError, ValueError):
         return Path(__file__).resolve().parents[1]
+
+
+#: Parameter files key every node as ``/**/name``: it matches the node in any namespace
+#: (a plain ``name:`` key is silently ignored by a namespaced node).
+WILDCARD = "/**/"
+
+
+def node_name_of(key: str) -> str:
+    """The node name a parameter-file key addresses (``/**/cycle``, ``/cycle``, ``cycle``)."""
+    return key.removeprefix(WILDCARD).removeprefix("/")
 
 
 def load_parameter_file(path: Path) -> dict[str, Any]:

@@ -58,6 +58,14 @@ def generate_launch_description() -> LaunchDescription:
         parameters=params,
         output="screen",
     )
+    cycle = Node(
+        package="hopper_control",
+        executable="cycle",
+        name="cycle",
+        namespace=namespace,
+        parameters=params,
+        output="screen",
+    )
     # The drivers are required (as in the profile): when one exits, the whole launch stops.
     stop_all = [EmitEvent(event=Shutdown())]
     return LaunchDescription(
@@ -67,6 +75,7 @@ def generate_launch_description() -> LaunchDescription:
             board_link,
             monitor,
             power_monitor,
+            cycle,
             RegisterEventHandler(OnProcessExit(target_action=servo_driver, on_exit=stop_all)),
             RegisterEventHandler(OnProcessExit(target_action=board_link, on_exit=stop_all)),
         ]

@@ -23,3 +23,7 @@ nodes:
     package: hopper_control
     executable: power_monitor
     class: hopper_control.power_monitor:PowerMonitorNode
+  - name: cycle
+    package: hopper_control
+    executable: cycle
+    class: hopper_control.cycle:CycleNode

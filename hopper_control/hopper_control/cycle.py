@@ -23,6 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -39,13 +40,15 @@ from hopper_core.cycle import (
     TransitionRefusedError,
 )
 from hopper_core.cycle.machine import ErrorCode as CoreErrorCode
-from hopper_core.dynamics import HopResult, simulate_hop
-from hopper_core.errors import CommandError, HopperError
+from hopper_core.dynamics import HopResult, ballistic, simulate_hop
+from hopper_core.errors import CommandError
 from hopper_core.params import HopperParams, load_params
 from hopper_core.power.spring import SpringEnergyCurve
+from hopper_core.teleop.arbiter import TeleopArbiter, TeleopInput
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
+    EnergyBudget,
     ErrorCode,
     HopperState,
     ServoCommand,
@@ -69,14 +72,17 @@ PHASE_PROGRESS = {
 }
 
 
+# Phases an operator letting go of the deadman stops (LOCKED waits: its release guard refuses).
+_ABORTABLE = (Phase.RETRACT, Phase.CHARGE, Phase.STEERING, Phase.SELF_RIGHTING, Phase.DISCHARGE)
 # Phases in which the pawl holds the charged spring.
 _HELD = (Phase.CHARGE, Phase.LOCKED, Phase.RELEASE, Phase.DISCHARGE)
 
 
-def flight_time_s(result: HopResult) -> float:
-    """Ballistic time of flight back to the launch height, s."""
+def ballistic_flight_time_s(result: HopResult) -> float:
+    """Time of flight of the predicted takeoff back to the launch height, s."""
+    vx = result.takeoff_speed_mps * math.cos(result.takeoff_angle_rad)
     vz = result.takeoff_speed_mps * math.sin(result.takeoff_angle_rad)
-    return 2.0 * vz / result.gravity_mps2
+    return ballistic(vx, vz, result.gravity_mps2)[2]
 
 
 _D, _I = T.PARAMETER_DOUBLE, T.PARAMETER_INTEGER
@@ -117,7 +123,18 @@ PARAMETERS: dict[str, ParamSpec] = {
         (0.01, 100.0),
     ),
     "control_rate_hz": (50.0, _D, "control loop rate, Hz", (1.0, 1000.0)),
-    "teleop_timeout_s": (0.5, _D, "teleop deadman times out after this, s", (0.05, 10.0)),
+    "teleop_timeout_s": (
+        0.5,
+        _D,
+        "teleop deadman times out after this, s (steady clock)",
+        (0.05, 10.0),
+    ),
+    "sensor_timeout_s": (
+        0.5,
+        _D,
+        "board/state or servo/states older than this = offline, s (steady clock)",
+        (0.05, 10.0),
+    ),
     "gravity_mps2": (9.81, _D, "gravity for the takeoff prediction, m/s^2", (0.01, 100.0)),
     "mu_s": (1.1, _D, "static friction assumed for the prediction", (0.0, 10.0)),
     "mu_d": (0.7, _D, "dynamic friction assumed for the prediction", (0.0, 10.0)),
@@ -145,7 +162,6 @@ class CycleNode(Node):
         p = declare_table(self, PARAMETERS)
         config = CycleConfig(**{k: p[k] for k in _CONFIG_KEYS})
         self._control_period_s = 1.0 / float(p["control_rate_hz"])
-        self._teleop_timeout_s = float(p["teleop_timeout_s"])
         self._gravity = float(p["gravity_mps2"])
         self._mu_s = float(p["mu_s"])
         self._mu_d = float(p["mu_d"])
@@ -154,14 +170,20 @@ class CycleNode(Node):
         self._ctl = CycleController(config)
         self._board: BoardState | None = None
         self._servos: ServoStates | None = None
-        self._teleop: TeleopCommand | None = None
-        self._teleop_seen_s = -math.inf
-        self._teleop_operation = False  # the running operation was started by teleop
+        self._teleop = TeleopArbiter(float(p["teleop_timeout_s"]))
+        # Freshness of the operator link and of the sensor streams is judged on a steady clock:
+        # sim time may run faster than the teleop's wall-clock publishing.
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._stale_after_s = float(p["sensor_timeout_s"])
+        self._board_seen_s = -math.inf
+        self._servos_seen_s = -math.inf
+        self._energy_ok = True
         self._hop_count = 0
         self._prediction: Future[HopResult] | None = None
+        self._prediction_run = 0
         self._predicted: HopResult | None = None
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="takeoff-prediction")
-        self._waiters: list[tuple[rclpy.task.Future, Operation]] = []
+        self._waiters: dict[int, rclpy.task.Future] = {}  # run id -> future of its Outcome
         self._phase_waiters: list[rclpy.task.Future] = []
         self._last_phase = Phase.UNKNOWN
         self._last_prediction: TakeoffReport | None = None
@@ -172,6 +194,7 @@ class CycleNode(Node):
         self.create_subscription(BoardState, "board/state", self._on_board, 10)
         self.create_subscription(ServoStates, "servo/states", self._on_servos, 10)
         self.create_subscription(TeleopCommand, "teleop/command", self._on_teleop, 10)
+        self.create_subscription(EnergyBudget, "power/budget", self._on_budget, 10)
         self._commands_pub = self.create_publisher(ServoCommands, "servo/commands", 10)
         self._state_pub = self.create_publisher(HopperState, "hopper/state", 10)
         self._takeoff_pub = self.create_publisher(TakeoffReport, "hopper/takeoff", 10)
@@ -201,13 +224,22 @@ class CycleNode(Node):
         self.create_timer(self._control_period_s, self._control)
         self.create_timer(0.05, lambda: self._publish_state(force=True))
         self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(0.5, self._wake_feedback)  # Hop feedback at least at 2 Hz
 
     # ----- sensors --------------------------------------------------------------------------
+    def _steady_s(self) -> float:
+        return self._steady.now().nanoseconds * 1e-9
+
     def _on_board(self, msg: BoardState) -> None:
         self._board = msg
+        self._board_seen_s = self._steady_s()
 
     def _on_servos(self, msg: ServoStates) -> None:
         self._servos = msg
+        self._servos_seen_s = self._steady_s()
+
+    def _on_budget(self, msg: EnergyBudget) -> None:
+        self._energy_ok = msg.hop_allowed
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -220,13 +252,12 @@ class CycleNode(Node):
         c = self._ctl.config
         by_id = {s.id: s for s in servos.servos}
         needed = (c.screw_id, c.pawl_id, c.righting_id, c.steering_id)
-        online = all(i in by_id and by_id[i].online for i in needed)
+        steady = self._steady_s()
+        # A driver (or the sim) that stopped publishing must not leave stale "online" behind.
+        servos_fresh = steady - self._servos_seen_s <= self._stale_after_s
+        board_fresh = steady - self._board_seen_s <= self._stale_after_s
+        online = servos_fresh and all(i in by_id and by_id[i].online for i in needed)
         di = board.digital_inputs
-        deadman = True
-        if self._teleop is not None and self._teleop_operation and self._ctl.busy:
-            # Age by arrival on this node's clock: the teleop's stamps may be on another clock.
-            fresh = self._now_s() - self._teleop_seen_s <= self._teleop_timeout_s
-            deadman = fresh and self._teleop.deadman
         screw = by_id.get(c.screw_id)
         steering = by_id.get(c.steering_id)
         return Sensors(
@@ -240,8 +271,10 @@ class CycleNode(Node):
             steering_rad=steering.position
             if steering and math.isfinite(steering.position)
             else 0.0,
-            servos_online=online and board.link_up,
-            deadman=deadman,
+            servos_online=online,
+            board_link_up=board_fresh and board.link_up,
+            deadman=self._teleop.deadman(steady),
+            energy_ok=self._energy_ok,
         )
 
     # ----- the loop -------------------------------------------------------------------------
@@ -250,14 +283,10 @@ class CycleNode(Node):
         if sensors is None:
             return
         if not self._ctl.busy:
-            self._teleop_operation = False
-        elif (
-            self._teleop_operation
-            and not sensors.deadman
-            and self._ctl.phase in (Phase.RETRACT, Phase.CHARGE, Phase.STEERING)
-        ):
+            self._teleop.idle()
+        elif not sensors.deadman and self._ctl.phase in _ABORTABLE:
             self._ctl.abort(sensors, "teleop deadman released")
-            self._teleop_operation = False
+            self._teleop.idle()
         setpoints = self._ctl.update(sensors)
         self._predict_if_needed()
         if setpoints:
@@ -283,45 +312,55 @@ class CycleNode(Node):
 
     def _predict_if_needed(self) -> None:
         if self._ctl.awaiting_prediction and self._prediction is None:
-            charge = self._ctl.charge_level
+            self._prediction_run = self._ctl.run_id
             self._prediction = self._pool.submit(
-                simulate_hop, self._hopper, charge, self._gravity, self._mu_s, self._mu_d
+                simulate_hop,
+                self._hopper,
+                self._ctl.charge_level,
+                self._gravity,
+                self._mu_s,
+                self._mu_d,
             )
-        if self._prediction is not None and self._prediction.done():
-            future, self._prediction = self._prediction, None
-            try:
-                result = future.result()
-            except HopperError as e:
-                self._refuse(f"takeoff prediction failed: {e}")
-                sensors = self.sensors()
-                if sensors is not None:
-                    self._ctl.abort(sensors, f"no takeoff prediction: {e}")
-                return
-            self._predicted = result
-            self._last_prediction = takeoff_report(
+        if self._prediction is None or not self._prediction.done():
+            return
+        future, self._prediction = self._prediction, None
+        if self._prediction_run != self._ctl.run_id:
+            return  # its run was aborted meanwhile: a stale prediction is not published
+        sensors = self.sensors()
+        try:
+            result = future.result()
+            report = takeoff_report(
                 result,
                 TakeoffReport.SOURCE_PREDICTED,
                 self._hop_count + 1,
                 self.get_clock().now().to_msg(),
             )
-            self._takeoff_pub.publish(self._last_prediction)
             if self._ctl.awaiting_prediction:
-                self._ctl.set_prediction(flight_time_s(result))
+                self._ctl.set_prediction(ballistic_flight_time_s(result))
+        except Exception as e:
+            self._refuse(f"takeoff prediction failed: {type(e).__name__}: {e}")
+            if sensors is not None:
+                self._ctl.abort(sensors, f"no takeoff prediction: {e}")
+            return
+        self._predicted = result
+        self._last_prediction = report
+        self._takeoff_pub.publish(report)
 
     def _resolve_waiters(self) -> None:
         if self._ctl.phase is not self._last_phase or self._ctl.outcome is not None:
             self._last_phase = self._ctl.phase
-            waiters, self._phase_waiters = self._phase_waiters, []
-            for waiter in waiters:
-                if not waiter.done():
-                    waiter.set_result(None)
+            self._wake_feedback()
         outcome = self._ctl.outcome
-        if outcome is None:
-            return
-        for future, operation in list(self._waiters):
-            if operation is outcome.operation and not future.done():
+        if outcome is not None:
+            future = self._waiters.pop(outcome.run_id, None)
+            if future is not None and not future.done():
                 future.set_result(outcome)
-                self._waiters.remove((future, operation))
+
+    def _wake_feedback(self) -> None:
+        waiters, self._phase_waiters = self._phase_waiters, []
+        for waiter in waiters:
+            if not waiter.done():
+                waiter.set_result(None)
 
     # ----- requests -------------------------------------------------------------------------
     def _refuse(self, text: str) -> None:
@@ -346,7 +385,8 @@ class CycleNode(Node):
             code = ErrorCode.BUSY if self._ctl.busy else ErrorCode.INVALID_ARGUMENT
             return code, str(e), None
         future = rclpy.task.Future()
-        self._waiters.append((future, operation))
+        self._waiters[self._ctl.run_id] = future
+        self._last_prediction = None  # a result never carries an earlier hop's prediction
         return ErrorCode.NONE, "", future
 
     async def _run(self, operation: Operation, **kwargs: float) -> tuple[int, str]:
@@ -515,15 +555,17 @@ class CycleNode(Node):
             dof=ctl.machine.dof,
             charge_level=ctl.charge_level,
             spring_energy=self._spring_energy(),
-            bar5_length=self._hopper.l5_for_charge(ctl.charge_level),
+            bar5_length=(
+                math.nan
+                if math.isnan(ctl.charge_level)
+                else self._hopper.l5_for_charge(ctl.charge_level)
+            ),
             pawl_engaged=bool(sensors and sensors.pawl_engaged),
             upright=bool(sensors and sensors.upright),
             foot_contact=bool(sensors and sensors.foot_contact),
             heading=ctl.heading_rad,
             hop_count=self._hop_count,
-            fault_code=HopperState.FAULT_NONE
-            if not ctl.fault_text
-            else HopperState.FAULT_SERVO_OFFLINE,
+            fault_code=int(ctl.fault_code),
             fault_text=ctl.fault_text,
         )
         msg.header.stamp = self.get_clock().now().to_msg()
@@ -551,43 +593,34 @@ class CycleNode(Node):
         self._diag_pub.publish(array)
 
     def _on_teleop(self, msg: TeleopCommand) -> None:
-        last = self._teleop
-        if last is not None and msg.sequence <= last.sequence:
-            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-            if stamp <= (last.header.stamp.sec, last.header.stamp.nanosec):
-                return  # a delayed duplicate (a restarted teleop counts again from 1, later)
-        self._teleop = msg
-        self._teleop_seen_s = self._now_s()
-        if msg.action == TeleopCommand.ACTION_NONE:
-            return
-        if not msg.deadman:
-            self._refuse(f"teleop action {msg.action} refused: deadman not held")
-            return
-        operation = {
-            TeleopCommand.ACTION_STEER: Operation.STEER,
-            TeleopCommand.ACTION_CHARGE: Operation.CHARGE,
-            TeleopCommand.ACTION_RELEASE: Operation.RELEASE,
-            TeleopCommand.ACTION_HOP: Operation.HOP,
-            TeleopCommand.ACTION_DISCHARGE: Operation.DISCHARGE,
-            TeleopCommand.ACTION_SELF_RIGHT: Operation.SELF_RIGHT,
-        }.get(msg.action)
-        if msg.action == TeleopCommand.ACTION_ABORT:
+        command = TeleopInput(
+            sequence=msg.sequence,
+            stamp_s=msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9,
+            action=msg.action,
+            heading_rad=msg.heading,
+            charge_level=msg.charge_level,
+            deadman=msg.deadman,
+        )
+        running = self._ctl.operation.value if self._ctl.operation else None
+        decision = self._teleop.receive(command, self._steady_s(), running)
+        if decision.kind == "refuse":
+            self._refuse(decision.reason)
+        elif decision.kind == "abort":
             sensors = self.sensors()
             if sensors is not None:
                 try:
-                    self._ctl.abort(sensors, "teleop abort")
+                    self._ctl.abort(sensors, decision.reason)
                 except TransitionRefusedError as e:
                     self._refuse(str(e))
-            return
-        if operation is None:
-            self._refuse(f"teleop action {msg.action} unknown")
-            return
-        if self._ctl.operation is operation:
-            return  # held key: the operation is already running
-        code, _message, _future = self._begin(
-            operation, charge_level=msg.charge_level, heading_rad=msg.heading
-        )
-        self._teleop_operation = code == ErrorCode.NONE
+                self._resolve_waiters()
+        elif decision.kind == "start":
+            code, _message, _future = self._begin(
+                Operation(decision.operation),
+                charge_level=decision.charge_level,
+                heading_rad=decision.heading_rad,
+            )
+            if code == ErrorCode.NONE:
+                self._teleop.started()  # a refused key never touches a running supervision
 
     def destroy_node(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)

@@ -20,7 +20,7 @@ from rosgraph_msgs.msg import Clock
 from hopper_control.convert import takeoff_report
 from hopper_control.parameters import ParamSpec, T, declare_table
 from hopper_control.runner import run
-from hopper_core.errors import CommandError, ConfigError
+from hopper_core.errors import CommandError, ConfigError, HopperError
 from hopper_core.params import load_params
 from hopper_core.world import BoardReading, ServoReading, ServoSetpoint, ServoSpec
 from hopper_core.world.hopper import HopperWorld, WorldParams
@@ -230,7 +230,15 @@ class SimNode(Node):
             return
         dt = 1.0 / self._physics_rate_hz
         for _ in range(self._substeps):
-            jump = self._world.step(dt)
+            try:
+                jump = self._world.step(dt)
+            except HopperError as e:
+                # The takeoff model failed on this release: say so and keep simulating (the
+                # spring is spent, the robot stays where it is) rather than kill the stand-in.
+                self._refused += 1
+                self._last_refusal = f"jump not simulated: {e}"
+                self.get_logger().error(self._last_refusal)
+                continue
             if jump is not None:
                 r = jump.result
                 self.get_logger().info(

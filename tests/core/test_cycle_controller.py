@@ -11,6 +11,7 @@ from hopper_core.cycle import (
     CycleConfig,
     CycleController,
     ErrorCode,
+    FaultCode,
     Operation,
     Phase,
     Sensors,
@@ -197,6 +198,71 @@ def test_a_servo_going_offline_faults_and_stops_the_screw() -> None:
     rig.tick()
     commands = rig.ctl.update(rig.sensors(servos_online=False))
     assert rig.ctl.phase is Phase.FAULT and "offline" in rig.ctl.fault_text
-    assert [(c.id, c.goal) for c in commands] == [(1, 0.0)]
+    assert rig.ctl.fault_code is FaultCode.SERVO_OFFLINE
+    # Safe hold: screw stopped, pawl and righting arm at rest, steering held where it is.
+    steering_now = next(r.position for r in rig.world.servos() if r.id == 4)
+    assert [(c.id, c.goal) for c in commands] == [(1, 0.0), (2, 0.0), (3, 0.0), (4, steering_now)]
     assert rig.ctl.outcome is not None and rig.ctl.outcome.code is ErrorCode.HARDWARE_FAULT
     assert rig.ctl.reset(rig.sensors()) in (Phase.IDLE, Phase.LOCKED)
+
+
+def test_unreachable_heading_is_refused_and_the_long_way_round_is_taken() -> None:
+    rig = ready_rig()
+    with pytest.raises(CommandError, match="out of the steering servo's reach"):
+        rig.ctl.start(Operation.STEER, rig.sensors(), heading_rad=3.0)
+    rig.ctl.start(Operation.STEER, rig.sensors(), heading_rad=2.4)
+    rig.run(10.0)
+    # -2.4 rad is 1.48 rad away the short way (servo 2.4 -> 3.88: beyond its 2.5 rad limit),
+    # so the robot turns the long way (servo to -2.4) and gets there.
+    rig.ctl.start(Operation.STEER, rig.sensors(), heading_rad=-2.4)
+    rig.run(10.0)
+    assert rig.ctl.outcome is not None and rig.ctl.outcome.code is ErrorCode.NONE
+    assert math.remainder(rig.world.heading_rad + 2.4, 2 * math.pi) == pytest.approx(0.0, abs=0.011)
+
+
+def test_a_hop_the_battery_cannot_pay_for_is_refused_before_it_steers() -> None:
+    rig = ready_rig()
+    with pytest.raises(TransitionRefusedError) as info:
+        rig.ctl.start(Operation.HOP, rig.sensors(energy_ok=False), heading_rad=0.5)
+    assert info.value.code is ErrorCode.ENERGY_LOW
+    assert rig.ctl.phase is Phase.IDLE and not rig.ctl.busy
+
+
+def test_deadman_dropping_before_the_release_holds_the_charge_locked() -> None:
+    rig = ready_rig()
+    rig.ctl.start(Operation.CHARGE, rig.sensors(), charge_level=0.5)
+    rig.run(30.0)
+    rig.ctl.start(Operation.RELEASE, rig.sensors())
+    rig.ctl.set_prediction(0.5)
+    rig.ctl.update(rig.sensors(deadman=False))
+    assert rig.ctl.phase is Phase.LOCKED and not rig.ctl.busy  # not a FAULT
+    assert rig.ctl.outcome is not None and rig.ctl.outcome.code is ErrorCode.DEADMAN_RELEASED
+    assert not rig.world.jumps
+
+
+def test_abort_holds_the_steering_where_it_is() -> None:
+    rig = ready_rig()
+    rig.ctl.start(Operation.STEER, rig.sensors(), heading_rad=2.0)
+    for _ in range(20):
+        rig.tick()
+    rig.ctl.abort(rig.sensors(), "operator")
+    for _ in range(3):
+        rig.tick()
+    heading = rig.world.heading_rad
+    for _ in range(50):
+        rig.tick()
+    assert rig.world.heading_rad == pytest.approx(heading, abs=1e-9)
+    assert 0.0 < heading < 2.0
+
+
+def test_restart_with_the_spring_armed_does_not_guess_the_charge() -> None:
+    rig = Rig()
+    rig.world.crouched = rig.world.pawl_engaged = True
+    rig.world.nut = 0.7
+    rig.tick()
+    assert rig.ctl.phase is Phase.LOCKED and math.isnan(rig.ctl.charge_level)
+    with pytest.raises(CommandError, match="charge unknown"):
+        rig.ctl.start(Operation.RELEASE, rig.sensors())
+    rig.ctl.start(Operation.DISCHARGE, rig.sensors())
+    rig.run(30.0)
+    assert rig.ctl.phase is Phase.IDLE and rig.ctl.charge_level == 0.0

@@ -134,8 +134,8 @@ def test_unplug_and_replug(rig: Any, emulator: PtyServer) -> None:
 
 def test_yaml_keys_are_declared_parameters() -> None:
     doc = yaml.safe_load((CONFIG / "board_link.yaml").read_text())
-    assert list(doc) == ["board_link"]
-    params = doc["board_link"]["ros__parameters"]
+    assert list(doc) == ["/**/board_link"]
+    params = doc["/**/board_link"]["ros__parameters"]
     assert set(params) == set(PARAMETERS)
     for key, value in params.items():
         assert type(value) is type(PARAMETERS[key][0]), key

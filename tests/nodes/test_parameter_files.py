@@ -15,7 +15,12 @@ from rclpy.context import Context
 from rclpy.parameter import Parameter
 
 from hopper_bringup.nodes import NODE_CLASSES, node_class
-from hopper_bringup.profile import flatten_parameters, load_parameter_file
+from hopper_bringup.profile import (
+    WILDCARD,
+    flatten_parameters,
+    load_parameter_file,
+    node_name_of,
+)
 
 CONFIG = Path(__file__).resolve().parents[2] / "hopper_bringup" / "config"
 # Keys a node does not declare but rclpy does for every node.
@@ -32,8 +37,14 @@ def sections() -> list[tuple[str, str, dict[str, Any]]]:
             isinstance(v, dict) and "ros__parameters" in v for v in data.values()
         ):
             continue  # not a ROS parameter file (e.g. a calibration table read by a node)
-        for node_name, section in data.items():
-            found.append((path.name, node_name, flatten_parameters(section["ros__parameters"])))
+        for key, section in data.items():
+            assert key.startswith(WILDCARD), (
+                f"{path.name}: key {key!r} should be {WILDCARD}{node_name_of(key)}: a plain name "
+                "is silently ignored by a node in a namespace"
+            )
+            found.append(
+                (path.name, node_name_of(key), flatten_parameters(section["ros__parameters"]))
+            )
     return found
 
 

@@ -199,8 +199,8 @@ def test_lifecycle_cycle_releases_and_reopens_the_port(rig: Any) -> None:
 
 def test_yaml_keys_are_declared_parameters() -> None:
     doc = yaml.safe_load((CONFIG / "servo_driver.yaml").read_text())
-    assert list(doc) == ["servo_driver"]
-    params = doc["servo_driver"]["ros__parameters"]
+    assert list(doc) == ["/**/servo_driver"]
+    params = doc["/**/servo_driver"]["ros__parameters"]
     assert set(params) == set(PARAMETERS)
     for key, value in params.items():
         default = PARAMETERS[key][0]

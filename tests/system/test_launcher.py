@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -27,29 +28,42 @@ def test_sim_profile_runs_and_exits_cleanly(mode: list[str]) -> None:
             "-p",
             "sim_node.duration_s:=8.0",
             "-p",
-            "sim_node.time_scale:=2.0",
+            "sim_node.time_scale:=1.0",
         ]
     )
     text = out.stdout + out.stderr
     assert out.returncode == 0, text
     assert "simulated 8.00 s, stopping" in text
-    summary = next(
-        line for line in text.splitlines() if line.startswith("[monitor]") and "msgs" in line
+    # Several processes share the launcher's stdout: find the monitor's summary by its shape.
+    found = re.search(
+        r"\[monitor\] servo/states: (\d+) msgs, ([\d.]+) Hz, (\w+); "
+        r"board/state: (\d+) msgs, ([\d.]+) Hz, (\w+)",
+        text,
     )
-    # The monitor runs on sim time, so the rates it reports are simulated-time rates.
-    assert "servo/states" in summary and "board/state" in summary
-    counts = [int(part.split(" msgs")[0].split()[-1]) for part in summary.split(";")]
-    # Start-up (imports, the JIT cache, discovery) may take a few simulated seconds under load.
-    assert counts[0] >= 100, summary  # 50 Hz x 8 s, minus start-up
-    assert counts[1] >= 40, summary  # 20 Hz x 8 s, minus start-up
+    assert found is not None, text[-3000:]
+    servo_n, servo_hz, servo_level, board_n, board_hz, board_level = found.groups()
+    # The monitor runs on sim time, so its rates are simulated-time rates. What matters: the
+    # streams cross processes at their nominal rates. Start-up (imports, the JIT cache,
+    # discovery) takes a few of the 8 s on a loaded machine, so counts are for >= 1 s.
+    assert int(servo_n) >= 50 and abs(float(servo_hz) - 50.0) < 5.0, found.group(0)
+    assert int(board_n) >= 20 and abs(float(board_hz) - 20.0) < 2.0, found.group(0)
+    assert servo_level == board_level == "OK", found.group(0)
     if not mode:
         assert "sim_node exited with 0" in text and "monitor exited with 0" in text
 
 
-def test_namespace_applies_to_every_node() -> None:
-    out = run(["--profile", "sim", "--namespace", "hopper7", "-p", "sim_node.duration_s:=1.0"])
-    assert out.returncode == 0, out.stderr
-    assert "__ns:=/hopper7" in out.stdout
+@pytest.mark.parametrize("mode", [[], ["--compose"]], ids=["processes", "composed"])
+def test_namespace_applies_to_every_node_and_keeps_its_parameters(mode: list[str]) -> None:
+    out = run(
+        ["--profile", "sim", *mode, "--namespace", "hopper7", "-p", "sim_node.duration_s:=1.0"]
+    )
+    text = out.stdout + out.stderr
+    assert out.returncode == 0, text
+    if not mode:
+        assert "__ns:=/hopper7" in out.stdout
+    # The sim's time scale comes from config/sim.yaml (4, the default is 1): the parameter file
+    # reached the namespaced node.
+    assert "time scale 4" in text, text[-3000:]
 
 
 def test_unknown_profile_is_a_clear_error() -> None:

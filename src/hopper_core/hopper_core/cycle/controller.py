@@ -21,6 +21,7 @@ from hopper_core.cycle.machine import (
     CycleMachine,
     ErrorCode,
     Event,
+    FaultCode,
     Phase,
     TransitionRefusedError,
 )
@@ -73,6 +74,7 @@ class Sensors:
     screw_velocity_rad_s: float
     steering_rad: float
     servos_online: bool = True
+    board_link_up: bool = True
     deadman: bool = True
     energy_ok: bool = True
 
@@ -93,16 +95,18 @@ class Outcome:
     operation: Operation
     code: ErrorCode
     message: str
+    run_id: int = 0
 
 
 @dataclass
 class _Run:
     operation: Operation
+    run_id: int
     charge_level: float = 1.0
     heading_rad: float = math.nan
     flight_s: float = math.nan  # predicted flight time; NaN until the prediction is in
     phase_start_s: float = 0.0
-    steering_goal_rad: float = 0.0
+    steering_goal_rad: float = math.nan
     righted: bool = False
     stages: list[str] = field(default_factory=list)
 
@@ -122,6 +126,8 @@ class CycleController:
         self.heading_rad = 0.0  # estimate from the steering servo's travel on the ground
         self.outcome: Outcome | None = None
         self.fault_text = ""
+        self.fault_code = FaultCode.NONE
+        self._runs = 0
         self._run: _Run | None = None
         self._last_time_s = math.nan
         self._last_steering_rad = math.nan
@@ -139,6 +145,11 @@ class CycleController:
     @property
     def operation(self) -> Operation | None:
         return self._run.operation if self._run else None
+
+    @property
+    def run_id(self) -> int:
+        """Id of the running operation (0 when idle); outcomes carry the id of their run."""
+        return self._run.run_id if self._run else 0
 
     @property
     def awaiting_prediction(self) -> bool:
@@ -175,14 +186,58 @@ class CycleController:
             Operation.SELF_RIGHT: Event.SELF_RIGHT,
             Operation.DISCHARGE: Event.DISCHARGE,
         }[operation]
-        code, reason = self.machine.check(first, self._inputs(sensors))
-        if code is not ErrorCode.NONE:
-            raise TransitionRefusedError(self.phase, first, code, reason)
-        self._run = _Run(operation=operation, charge_level=charge_level, heading_rad=heading_rad)
+        inputs = self._inputs(sensors)
+        # A hop must be allowed all the way to the release, not only its first step: a hop the
+        # battery cannot pay for is refused now, not after steering.
+        later = {Phase.IDLE: Event.RETRACT, Phase.LOCKED: Event.RELEASE}
+        checks = [first]
+        if operation is Operation.HOP and self.phase in later:
+            checks.append(later[self.phase])
+        for event in checks:
+            code, reason = self.machine.check(event, inputs)
+            if code is not ErrorCode.NONE:
+                raise TransitionRefusedError(self.phase, event, code, reason)
+        armed = operation in (Operation.RELEASE, Operation.HOP) and self.phase is Phase.LOCKED
+        if armed and math.isnan(self.charge_level):
+            raise CommandError(
+                "charge unknown (started with the spring armed): discharge first, then charge"
+            )
+        goal = math.nan
+        if needs_heading:
+            goal = self._steering_goal(sensors, heading_rad)
+        self._runs += 1
+        self._run = _Run(
+            operation=operation,
+            run_id=self._runs,
+            charge_level=charge_level,
+            heading_rad=heading_rad,
+            steering_goal_rad=goal,
+        )
         self.outcome = None
         if operation is not Operation.RELEASE:
             self._fire(first, sensors)
         self._enter(sensors)
+
+    def _steering_goal(self, s: Sensors, heading_rad: float) -> float:
+        """Steering servo angle that turns the robot to ``heading_rad``; CommandError if none.
+
+        The servo turns the robot by ``steering_ratio`` per rad within +-steering_limit_rad;
+        of the turns that reach the heading (the short way, or once around either way) the
+        smallest one inside the servo's range wins.
+        """
+        c = self.config
+        delta = math.remainder(heading_rad - self.heading_rad, 2 * math.pi)
+        candidates = [
+            s.steering_rad + (delta + k * 2 * math.pi) / c.steering_ratio for k in (0, -1, 1)
+        ]
+        inside = [g for g in candidates if abs(g) <= c.steering_limit_rad]
+        if not inside:
+            raise CommandError(
+                f"heading {heading_rad:.3f} rad is out of the steering servo's reach from "
+                f"{self.heading_rad:.3f} rad (servo at {s.steering_rad:.3f} rad, "
+                f"limit +-{c.steering_limit_rad:.3f} rad)"
+            )
+        return min(inside, key=lambda g: abs(g - s.steering_rad))
 
     def set_prediction(self, flight_s: float) -> None:
         """The model's predicted flight time for the coming release; lets the pawl trip."""
@@ -202,7 +257,7 @@ class CycleController:
             self._fire(Event.ABORT, sensors)
         elif self.phase in (Phase.RELEASE, Phase.TAKEOFF, Phase.FLIGHT, Phase.LANDING):
             self.machine.fire(Event.ABORT, self._inputs(sensors))  # raises: the jump is under way
-        self._stop_motors()
+        self._stop_motors(sensors)
         self._finish(ErrorCode.ABORTED, f"aborted: {reason}")
         return self.phase
 
@@ -213,15 +268,21 @@ class CycleController:
         self._last_time_s = sensors.time_s
         self._track(sensors, dt)
         if self.phase is Phase.UNKNOWN:
+            # Started with the spring held by the pawl: how much is in it is not known.
+            self.charge_level = math.nan if sensors.pawl_engaged else 0.0
             self._fire(Event.INIT_ARMED if sensors.pawl_engaged else Event.INIT, sensors)
-            self.charge_level = 0.0
-        if not sensors.servos_online and self.phase is not Phase.FAULT:
-            self._fault(sensors, "a servo is offline")
+        if not sensors.board_link_up and self.phase is not Phase.FAULT:
+            self._fault(sensors, "board link down", FaultCode.BOARD_LINK)
+        elif not sensors.servos_online and self.phase is not Phase.FAULT:
+            self._fault(sensors, "a servo is offline", FaultCode.SERVO_OFFLINE)
         elif self._run is not None:
             try:
                 self._step(sensors)
             except TransitionRefusedError as e:
-                self._fault(sensors, str(e))
+                # A guard said no on the way (deadman dropped, robot tipped): stop and hold
+                # where the machine is (a charge stays LOCKED); not a hardware fault.
+                self._stop_motors(sensors)
+                self._finish(e.code, str(e))
         return self._take_commands()
 
     def _track(self, sensors: Sensors, dt: float) -> None:
@@ -232,7 +293,8 @@ class CycleController:
             self.charge_level = 0.0
         if sensors.nut_extended and sensors.pawl_engaged:
             self.charge_level = 1.0
-        self.charge_level = min(1.0, max(0.0, self.charge_level))
+        if not math.isnan(self.charge_level):  # NaN = unknown until an end stop says
+            self.charge_level = min(1.0, max(0.0, self.charge_level))
         if not math.isnan(self._last_steering_rad) and sensors.foot_contact:
             self.heading_rad = math.remainder(
                 self.heading_rad
@@ -256,7 +318,7 @@ class CycleController:
                     self._finish(ErrorCode.NONE, f"heading {self.heading_rad:.3f} rad")
                 self._enter(s)
             elif elapsed > c.steer_timeout_s:
-                self._timeout(s, "steering")
+                self._timeout(s, "steering", FaultCode.SERVO_ALARM)
         elif (
             phase is Phase.LOCKED and run.operation is Operation.HOP and "steered" not in run.stages
         ):
@@ -264,20 +326,20 @@ class CycleController:
             if abs(s.steering_rad - run.steering_goal_rad) < c.heading_tolerance_rad:
                 run.stages.append("steered")
             elif elapsed > c.steer_timeout_s:
-                self._timeout(s, "steering")
+                self._timeout(s, "steering", FaultCode.SERVO_ALARM)
         elif phase is Phase.RETRACT:
             if s.nut_retracted and s.pawl_engaged:
                 self._fire(Event.RETRACTED, s)
                 self.charge_level = 0.0
                 self._enter(s)
             elif elapsed > c.retract_timeout_s:
-                self._timeout(s, "retract")
+                self._timeout(s, "retract", FaultCode.CHARGE_TIMEOUT)
         elif phase is Phase.CHARGE:
             if self.charge_level >= run.charge_level - 1e-6 or s.nut_extended:
                 self._fire(Event.CHARGED, s)
                 self._enter(s)
             elif elapsed > c.charge_timeout_s:
-                self._timeout(s, "charge")
+                self._timeout(s, "charge", FaultCode.CHARGE_TIMEOUT)
         elif phase is Phase.LOCKED:
             if run.operation is Operation.CHARGE:
                 self._finish(ErrorCode.NONE, f"charged to {self.charge_level:.2f}")
@@ -290,13 +352,13 @@ class CycleController:
                 self.charge_level = 0.0
                 self._enter(s)
             elif elapsed > c.release_timeout_s:
-                self._timeout(s, "pawl trip")
+                self._timeout(s, "pawl trip", FaultCode.PAWL)
         elif phase is Phase.TAKEOFF:
             if not s.foot_contact:
                 self._fire(Event.LIFTOFF, s)
                 self._enter(s)
             elif elapsed > c.takeoff_timeout_s:
-                self._timeout(s, "liftoff")
+                self._timeout(s, "liftoff", FaultCode.PAWL)
         elif phase is Phase.FLIGHT:
             # A robot that lands on its side never closes the foot switch: trust the prediction.
             if s.foot_contact or elapsed > run.flight_s + c.flight_margin_s:
@@ -323,14 +385,14 @@ class CycleController:
                     "hopped, landed and righted" if run.operation is Operation.HOP else "upright",
                 )
             elif elapsed > c.righting_timeout_s:
-                self._timeout(s, "self-righting")
+                self._timeout(s, "self-righting", FaultCode.SELF_RIGHTING)
         elif phase is Phase.DISCHARGE:
             if s.nut_retracted:
                 self._fire(Event.DISCHARGED, s)
                 self._enter(s)
                 self._finish(ErrorCode.NONE, "spring unloaded")
             elif elapsed > c.charge_timeout_s:
-                self._timeout(s, "discharge")
+                self._timeout(s, "discharge", FaultCode.CHARGE_TIMEOUT)
         elif phase is Phase.IDLE and run.operation is Operation.RELEASE:
             self._finish(ErrorCode.WRONG_PHASE, "not armed")
 
@@ -343,12 +405,7 @@ class CycleController:
         phase = self.phase
         steering_hop = phase is Phase.LOCKED and run is not None and run.operation is Operation.HOP
         if run is not None and (phase is Phase.STEERING or steering_hop):
-            delta = (
-                math.remainder(run.heading_rad - self.heading_rad, 2 * math.pi) / c.steering_ratio
-            )
-            goal = max(-c.steering_limit_rad, min(c.steering_limit_rad, s.steering_rad + delta))
-            run.steering_goal_rad = goal
-            self._command(self._joint(c.steering_id, goal))
+            self._command(self._joint(c.steering_id, run.steering_goal_rad))
         if phase is Phase.RETRACT:
             self._command(self._joint(c.pawl_id, c.pawl_rest_rad))
             self._command(self._wheel(-c.screw_speed_rad_s))
@@ -375,20 +432,27 @@ class CycleController:
             pawl_engaged=s.pawl_engaged,
             deadman=s.deadman,
             energy_ok=s.energy_ok,
-            fault_active=not s.servos_online,
+            fault_active=not (s.servos_online and s.board_link_up),
         )
 
     def _fire(self, event: Event, s: Sensors) -> None:
         self.machine.fire(event, self._inputs(s))
 
-    def _timeout(self, s: Sensors, what: str) -> None:
-        self._fault(s, f"{what} did not finish in time", ErrorCode.TIMEOUT)
+    def _timeout(self, s: Sensors, what: str, fault: FaultCode) -> None:
+        self._fault(s, f"{what} did not finish in time", fault, ErrorCode.TIMEOUT)
 
-    def _fault(self, s: Sensors, text: str, code: ErrorCode = ErrorCode.HARDWARE_FAULT) -> None:
+    def _fault(
+        self,
+        s: Sensors,
+        text: str,
+        fault: FaultCode,
+        code: ErrorCode = ErrorCode.HARDWARE_FAULT,
+    ) -> None:
         self.fault_text = text
+        self.fault_code = fault
         if self.phase is not Phase.FAULT:
             self.machine.fire(Event.FAULT, self._inputs(s))
-        self._stop_motors()
+        self._stop_motors(s)
         if self._run is not None:
             self._finish(code, text)
 
@@ -397,15 +461,22 @@ class CycleController:
         event = Event.RESUME_ARMED if sensors.pawl_engaged else Event.RESET
         self._fire(event, sensors)
         self.fault_text = ""
+        self.fault_code = FaultCode.NONE
         return self.phase
 
     def _finish(self, code: ErrorCode, message: str) -> None:
         if self._run is not None:
-            self.outcome = Outcome(self._run.operation, code, message)
+            self.outcome = Outcome(self._run.operation, code, message, self._run.run_id)
         self._run = None
 
-    def _stop_motors(self) -> None:
+    def _stop_motors(self, s: Sensors) -> None:
+        """Everything to a safe hold: screw stopped, steering held where it is, righting arm and
+        pawl servo back to rest (a pawl left at its trip angle would let a charge go)."""
+        c = self.config
         self._command(self._wheel(0.0))
+        self._command(self._joint(c.steering_id, s.steering_rad))
+        self._command(self._joint(c.righting_id, c.righting_rest_rad))
+        self._command(self._joint(c.pawl_id, c.pawl_rest_rad))
 
     def _wheel(self, speed: float) -> ServoSetpoint:
         return ServoSetpoint(id=self.config.screw_id, mode=MODE_WHEEL, goal=speed)

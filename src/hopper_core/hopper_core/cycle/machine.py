@@ -93,6 +93,21 @@ class ErrorCode(IntEnum):
     INTERNAL = 99
 
 
+class FaultCode(IntEnum):
+    """HopperState.FAULT_*."""
+
+    NONE = 0
+    SERVO_OFFLINE = 1
+    SERVO_ALARM = 2
+    BOARD_LINK = 3
+    BATTERY_LOW = 4
+    OVERTEMPERATURE = 5
+    CHARGE_TIMEOUT = 6
+    PAWL = 7
+    SELF_RIGHTING = 8
+    INTERNAL = 99
+
+
 class Event(Enum):
     INIT = "init"  # first sensor report after start (UNKNOWN -> IDLE)
     INIT_ARMED = "init_armed"  # started with the spring held by the pawl (UNKNOWN -> LOCKED)

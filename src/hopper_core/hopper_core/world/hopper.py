@@ -25,7 +25,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
-from hopper_core.dynamics import HopResult, simulate_hop
+from hopper_core.dynamics import HopResult, ballistic, simulate_hop
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import HopperParams, load_params
 from hopper_core.power.battery import open_circuit_voltage
@@ -250,8 +250,9 @@ class HopperWorld:
         p = self.params
         result = self._predict(self.hopper, charge, p.gravity_mps2, p.mu_s, p.mu_d)
         t0 = self.time_s
+        vx = result.takeoff_speed_mps * math.cos(result.takeoff_angle_rad)
         vz = result.takeoff_speed_mps * math.sin(result.takeoff_angle_rad)
-        flight_s = 2.0 * vz / p.gravity_mps2
+        flight_s = ballistic(vx, vz, p.gravity_mps2)[2]
         self._jump_timeline = (
             t0,
             t0 + result.takeoff_duration_s,
