@@ -132,7 +132,7 @@ PARAMETERS: dict[str, ParamSpec] = {
     "sensor_timeout_s": (
         0.5,
         _D,
-        "board/state or servo/states older than this = offline, s (steady clock)",
+        "board/state or servo/states older than this = offline, s (node clock)",
         (0.05, 10.0),
     ),
     "gravity_mps2": (9.81, _D, "gravity for the takeoff prediction, m/s^2", (0.01, 100.0)),
@@ -171,8 +171,8 @@ class CycleNode(Node):
         self._board: BoardState | None = None
         self._servos: ServoStates | None = None
         self._teleop = TeleopArbiter(float(p["teleop_timeout_s"]))
-        # Freshness of the operator link and of the sensor streams is judged on a steady clock:
-        # sim time may run faster than the teleop's wall-clock publishing.
+        # The operator link's freshness is judged on a steady clock: sim time may run faster
+        # than the teleop's wall-clock publishing.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._stale_after_s = float(p["sensor_timeout_s"])
         self._board_seen_s = -math.inf
@@ -232,11 +232,11 @@ class CycleNode(Node):
 
     def _on_board(self, msg: BoardState) -> None:
         self._board = msg
-        self._board_seen_s = self._steady_s()
+        self._board_seen_s = self._now_s()
 
     def _on_servos(self, msg: ServoStates) -> None:
         self._servos = msg
-        self._servos_seen_s = self._steady_s()
+        self._servos_seen_s = self._now_s()
 
     def _on_budget(self, msg: EnergyBudget) -> None:
         self._energy_ok = msg.hop_allowed
@@ -252,10 +252,12 @@ class CycleNode(Node):
         c = self._ctl.config
         by_id = {s.id: s for s in servos.servos}
         needed = (c.screw_id, c.pawl_id, c.righting_id, c.steering_id)
-        steady = self._steady_s()
-        # A driver (or the sim) that stopped publishing must not leave stale "online" behind.
-        servos_fresh = steady - self._servos_seen_s <= self._stale_after_s
-        board_fresh = steady - self._board_seen_s <= self._stale_after_s
+        # A driver that stopped publishing must not leave a stale "online" behind. Judged on the
+        # node's clock: under use_sim_time the simulator is the clock, so a simulator busy
+        # computing a jump stops time too and is not taken for a dead driver.
+        now = self._now_s()
+        servos_fresh = now - self._servos_seen_s <= self._stale_after_s
+        board_fresh = now - self._board_seen_s <= self._stale_after_s
         online = servos_fresh and all(i in by_id and by_id[i].online for i in needed)
         di = board.digital_inputs
         screw = by_id.get(c.screw_id)
@@ -273,7 +275,7 @@ class CycleNode(Node):
             else 0.0,
             servos_online=online,
             board_link_up=board_fresh and board.link_up,
-            deadman=self._teleop.deadman(steady),
+            deadman=self._teleop.deadman(self._steady_s()),
             energy_ok=self._energy_ok,
         )
 

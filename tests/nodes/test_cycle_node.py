@@ -15,18 +15,25 @@ from rclpy.parameter import Parameter
 from hopper_control.cycle import CycleNode
 from hopper_core.world.standin import NO_LOAD_SPEED_RAD_S
 from hopper_msgs.action import Hop
-from hopper_msgs.msg import ErrorCode, HopperState, TakeoffReport
+from hopper_msgs.msg import (
+    BoardState,
+    ErrorCode,
+    HopperState,
+    ServoState,
+    ServoStates,
+    TakeoffReport,
+)
 from hopper_msgs.srv import Charge, Release
 from hopper_sim.sim_node import SimNode
 
-STROKE_S = 2.0
+STROKE_S = 4.0  # s; with time_scale 5 the command latency is a realistic share of the stroke
 
 
 def rig(ctx: Context, executor: SingleThreadedExecutor) -> tuple[SimNode, CycleNode, Node]:
     sim = SimNode(
         context=ctx,
         parameter_overrides=[
-            Parameter("time_scale", value=10.0),
+            Parameter("time_scale", value=5.0),
             Parameter("stroke_time_s", value=STROKE_S),
         ],
     )
@@ -131,3 +138,43 @@ def test_charge_service_returns_when_armed(
     assert response.spring_energy > 0.0
     assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_LOCKED, 2.0)
     assert states[-1].pawl_engaged and states[-1].topology_name == "4R-1G" and states[-1].dof == 0
+
+
+def test_silent_drivers_fault_the_cycle(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    """On the robot's clock, board/state and servo/states that stop arriving mean FAULT."""
+    cycle = CycleNode(context=ros_context)
+    probe = Node("probe", context=ros_context)
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    board_pub = probe.create_publisher(BoardState, "board/state", 10)
+    servo_pub = probe.create_publisher(ServoStates, "servo/states", 10)
+    alive = {"on": True}
+
+    def publish() -> None:
+        if not alive["on"]:
+            return
+        board_pub.publish(
+            BoardState(
+                link_up=True, digital_inputs=BoardState.DI_UPRIGHT | BoardState.DI_FOOT_CONTACT
+            )
+        )
+        servo_pub.publish(
+            ServoStates(
+                servos=[
+                    ServoState(id=i, online=True, position=0.0, velocity=0.0) for i in (1, 2, 3, 4)
+                ]
+            )
+        )
+
+    probe.create_timer(0.05, publish)
+    for n in (cycle, probe):
+        executor.add_node(n)
+    assert spin_until(
+        executor, lambda: bool(states) and states[-1].phase == HopperState.PHASE_IDLE, 10.0
+    )
+    alive["on"] = False
+    assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_FAULT, 3.0)
+    assert states[-1].fault_code in (HopperState.FAULT_BOARD_LINK, HopperState.FAULT_SERVO_OFFLINE)
+    assert states[-1].fault_text
