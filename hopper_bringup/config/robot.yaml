@@ -48,7 +48,7 @@
     steering_ratio: 1.0            # robot yaw per rad of steering servo
     control_rate_hz: 50.0
     teleop_timeout_s: 0.5
-    sensor_timeout_s: 0.5
+    sensor_timeout_s: 1.0          # s: board/state or servo/states older than this = offline
     gravity_mps2: 9.81             # 1.62 on the Moon, 3.71 on Mars
     mu_s: 1.1
     mu_d: 0.7

@@ -58,7 +58,7 @@
     steering_ratio: 1.0            # robot yaw per rad of steering servo
     control_rate_hz: 50.0          # Hz
     teleop_timeout_s: 0.5          # s, steady clock
-    sensor_timeout_s: 0.5          # s, node clock: older board/servo states = offline
+    sensor_timeout_s: 2.0          # s of sim time (0.5 s of wall time at time_scale 4): older = offline
     gravity_mps2: 9.81             # for the takeoff prediction
     mu_s: 1.1
     mu_d: 0.7

@@ -22,17 +22,29 @@ except ImportError:  # pragma: no cover
 
 
 def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
-    """Spin ``node`` on a single-threaded executor until ``done()`` or shutdown."""
+    """Spin ``node`` on a single-threaded executor until ``done()`` or shutdown.
+
+    An error out of rclpy's own machinery while the context is still valid (seen: a message
+    take failing inside pybind under load) is logged and spinning goes on; ten in a row mean
+    something is really broken, and the error is raised.
+    """
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
+    consecutive = 0
     try:
         while node.context.ok() and not (done is not None and done()):
-            executor.spin_once(timeout_sec=0.1)
+            try:
+                executor.spin_once(timeout_sec=0.1)
+                consecutive = 0
+            except (RCLError, RuntimeError) as e:
+                if not node.context.ok():
+                    break  # a shutdown race: clean
+                consecutive += 1
+                if consecutive >= 10:
+                    raise
+                node.get_logger().error(f"executor error, still spinning: {type(e).__name__}: {e}")
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (RCLError, RuntimeError):
-        if node.context.ok():
-            raise  # not a shutdown race: a real error
     finally:
         executor.shutdown(timeout_sec=0.5)
 
