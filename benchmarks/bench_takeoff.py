@@ -149,7 +149,10 @@ def main() -> None:
 
     # Work-precision: ours at four step sizes, Radau at every tolerance, same start and events.
     radau_rtols = (1e-2, 3e-3, 1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 1e-7, 1e-8, 1e-9)
-    ours_rows: list[tuple[float, float, tuple[float, float], int, int]] = []
+    # Every configuration is timed once per round, round-robin, so slow drifts of the shared
+    # machine's speed hit all of them alike.
+    runs: list[Callable[[], object]] = []
+    ours_info: list[tuple[float, float, int, int]] = []
     for h in OUR_STEPS:
         o_h = IntegratorOptions(step_s=h)
 
@@ -157,26 +160,36 @@ def main() -> None:
             return run_phase(dyn, start, o_h, lambda k: k == "liftoff", t_max_s=2.0)
 
         lift_h, _, traj_h = run_phase(dyn, start, o_h, lambda k: k == "liftoff", t_max_s=2.0)
-        ours_rows.append(
-            (h, rel_err(lift_h.q, lift_h.v), timed(REPEATS, run_h), len(traj_h), traj_h.evaluations)
-        )
-    radau_rows: list[tuple[float, float, tuple[float, float], int]] = []
+        ours_info.append((h, rel_err(lift_h.q, lift_h.v), len(traj_h), traj_h.evaluations))
+        runs.append(run_h)
+    radau_info: list[tuple[float, float, int]] = []
     for rtol in radau_rtols:
 
         def run_r(rtol: float = rtol) -> ReferenceResult:
             return reference_takeoff(dyn, start, method="Radau", rtol=rtol, atol=rtol * 1e-2)
 
         rr = run_r()
-        radau_rows.append(
-            (rtol, rel_err(rr.liftoff.q, rr.liftoff.v), timed(5, run_r), rr.rhs_evaluations)
-        )
+        radau_info.append((rtol, rel_err(rr.liftoff.q, rr.liftoff.v), rr.rhs_evaluations))
+        runs.append(run_r)
+    samples: list[list[float]] = [[] for _ in runs]
+    for _ in range(REPEATS):
+        for i, fn in enumerate(runs):
+            samples[i].append(timed(1, fn)[0])
+    stat = [(min(x), statistics.median(x)) for x in samples]
+    ours_rows = [(h, e, stat[i], n_st, n_ev) for i, (h, e, n_st, n_ev) in enumerate(ours_info)]
+    radau_rows = [
+        (rtol, e, stat[len(OUR_STEPS) + i], nfev) for i, (rtol, e, nfev) in enumerate(radau_info)
+    ]
 
     def fastest_radau(err: float) -> tuple[float, float, tuple[float, float], int] | None:
         """The fastest (best time) Radau run at least as accurate as ``err``."""
         ok = [row for row in radau_rows if row[1] <= err]
         return min(ok, key=lambda row: row[2][0]) if ok else None
 
-    print("work-precision (takeoff release -> liftoff; error = takeoff COM velocity vs DOP853):")
+    print(
+        "work-precision (takeoff release -> liftoff; error = takeoff COM velocity vs DOP853;"
+        f" {REPEATS} round-robin rounds):"
+    )
     print("  Radau (same compiled rhs, same start and events):")
     for rtol, e, t_row, nfev in radau_rows:
         print(

@@ -32,10 +32,15 @@ COPY hopper_sim hopper_sim
 COPY hopper_bringup hopper_bringup
 
 RUN python3 -m venv --system-site-packages /opt/hopper/venv \
- && /opt/hopper/venv/bin/pip install --no-cache-dir --no-deps ./src/hopper_core
+ && /opt/hopper/venv/bin/pip install --no-cache-dir --no-deps ./src/hopper_core \
+ && /opt/hopper/venv/bin/pip install --no-cache-dir numba==0.68.1 llvmlite==0.50.0
 
-RUN source /opt/ros/kilted/setup.bash \
- && source /opt/hopper/venv/bin/activate \
+# Compile the takeoff kernel into numba's on-disk cache at build time, not at the first hop.
+ENV NUMBA_CACHE_DIR=/opt/hopper/numba-cache
+RUN /opt/hopper/venv/bin/hopper-model takeoff > /dev/null
+
+RUN . /opt/ros/kilted/setup.bash \
+ && . /opt/hopper/venv/bin/activate \
  && colcon build --base-paths hopper_msgs hopper_control hopper_sim hopper_bringup \
       --cmake-args -DBUILD_TESTING=OFF \
  && rm -rf build log

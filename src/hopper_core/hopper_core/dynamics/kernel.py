@@ -8,7 +8,7 @@ contact mode is passed as four small integers, because unboxing arguments is wha
 Python costs.
 
 The Newmark step solves its implicit equation for q̈₊ by a modified Newton iteration: the
-Jacobians ∂a/∂q and ∂a/∂q̇ (forward differences, 16 evaluations) are kept in a workspace and
+Jacobians ∂a/∂q and ∂a/∂q̇ (forward differences, 12 evaluations) are kept in a workspace and
 reused across steps, step sizes and event re-steps of the same mode, and refreshed only when
 the contraction rate shows they went stale. The iteration matrix for a step of size h is then
 W = I − h²/4 ∂a/∂q − h/2 ∂a/∂q̇ (an 8 × 8 LU, refactored when h changes).
@@ -40,11 +40,59 @@ __all__ = [
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 F = TypeVar("F", bound=Callable[..., Any])
+#: Scratch space of one index-1 evaluation (see :func:`_eval_ws`).
+EvalWorkspace = tuple[
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    npt.NDArray[np.bool_],
+    IntArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+]
+#: Scratch vectors of one Newmark step (see :func:`_newton_ws`).
+NewtonWorkspaceT = tuple[
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+]
+#: Scratch space of one projection (see :func:`_proj_ws`).
+ProjWorkspace = tuple[
+    IntArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    FloatArray,
+    IntArray,
+    FloatArray,
+    FloatArray,
+]
 
 
 def _jit(fn: F) -> F:
     """``numba.njit(cache=True)``; no fastmath, so results equal the numpy reference to round-off."""
-    return cast(F, njit(cache=True, nogil=True)(fn))
+    return cast(F, njit(cache=True, nogil=True, error_model="numpy")(fn))
+
+
+def _jit_inline(fn: F) -> F:
+    """:func:`_jit`, inlined into its callers (small wrappers: no call, no reference counts)."""
+    return cast(F, njit(cache=True, nogil=True, error_model="numpy", inline="always")(fn))
 
 
 NQ = 8
@@ -105,7 +153,7 @@ def pack_parameters(  # noqa: PLR0917
 
 
 # --- small dense linear algebra ------------------------------------------------------------
-@_jit
+@_jit_inline
 def _solve_inplace(A: FloatArray, b: FloatArray, n: int) -> bool:
     """Gaussian elimination with partial pivoting on A[:n, :n] x = b[:n]; x overwrites b."""
     for k in range(n):
@@ -162,7 +210,7 @@ def _lu_factor(A: FloatArray, piv: IntArray, n: int) -> bool:
     return True
 
 
-@_jit
+@_jit_inline
 def _lu_solve(A: FloatArray, piv: IntArray, b: FloatArray, n: int) -> None:
     for k in range(n):
         p = piv[k]
@@ -181,7 +229,7 @@ def _lu_solve(A: FloatArray, piv: IntArray, b: FloatArray, n: int) -> None:
 
 
 # --- the index-1 evaluation ----------------------------------------------------------------
-@_jit
+@_jit_inline
 def _term(angle: float, P: FloatArray, row: int, k: int) -> tuple[float, float]:
     """(x, z) of the bar-k term of point-table row ``row`` at γ_k = ``angle``."""
     ca = P[P_CA + 6 * row + k]
@@ -191,7 +239,7 @@ def _term(angle: float, P: FloatArray, row: int, k: int) -> tuple[float, float]:
     return ca * c - sa * s, sa * c + ca * s
 
 
-@_jit
+@_jit_inline
 def _ground_rows(airborne: int, flat: int, stick: int, rows: IntArray) -> int:
     """Coordinates held by the ground in multiplier order (zH, xH, γ1); returns their count."""
     if airborne:
@@ -209,7 +257,7 @@ def _ground_rows(airborne: int, flat: int, stick: int, rows: IntArray) -> int:
 
 
 @_jit
-def _index1_into(  # noqa: PLR0917
+def _index1_core(  # noqa: PLR0917
     q: FloatArray,
     v: FloatArray,
     P: FloatArray,
@@ -219,6 +267,9 @@ def _index1_into(  # noqa: PLR0917
     sigma: int,
     acc: FloatArray,
     forces: FloatArray,
+    ew: EvalWorkspace,
+    cq: FloatArray,
+    sq: FloatArray,
 ) -> bool:
     """Accelerations (8) and ground forces [Fn, Ft, τ] at (q, q̇): the fused index-1 solve.
 
@@ -227,23 +278,22 @@ def _index1_into(  # noqa: PLR0917
     multipliers (9 to 12 of them instead of 12 to 15), and each ground force is read back
     from its held coordinate's equation. With sliding friction the xH equation carries
     σ μd Fn, and Fn is substituted from the zH equation. The result equals the full
-    :meth:`HopperDynamics.solve_numpy` system to round-off.
+    :meth:`HopperDynamics.solve_numpy` system to round-off. ``ew`` is the scratch space
+    of :func:`_eval_ws` (no allocation per evaluation); every entry read is written first.
+    ``cq``, ``sq`` are cos γ_k, sin γ_k (k < 6), computed by the caller.
     """
-    C = np.empty((9, 6))
-    S = np.empty((9, 6))
+    C, S, M, Qf, Ci, gam, w2, held, free, K, rhs = ew[:11]
     for k in range(6):
-        ck = math.cos(q[k])
-        sk = math.sin(q[k])
+        ck = cq[k]
+        sk = sq[k]
         for r in range(9):
             ca = P[P_CA + 6 * r + k]
             sa = P[P_SA + 6 * r + k]
             C[r, k] = ca * ck - sa * sk
             S[r, k] = sa * ck + ca * sk
-    M = np.empty((NQ, NQ))
-    Qf = np.empty(NQ)
-    Ci = np.zeros((4, NQ))
-    gam = np.empty(4)
-    w2 = np.empty(6)
+    for r in range(4):
+        for k in range(NQ):
+            Ci[r, k] = 0.0
     for k in range(6):
         w2[k] = v[k] * v[k]
     g = P[P_GRAV]
@@ -321,14 +371,14 @@ def _index1_into(  # noqa: PLR0917
     gam[2] = 0.0
     gam[3] = 0.0
     # Condense the ground rows: held coordinates have q̈ = 0.
-    held = np.zeros(NQ, dtype=np.bool_)
+    for k in range(NQ):
+        held[k] = False
     if not airborne:
         held[7] = True
         if stick:
             held[6] = True
         if flat:
             held[0] = True
-    free = np.empty(NQ, dtype=np.int64)
     nf = 0
     for k in range(NQ):
         if not held[k]:
@@ -338,8 +388,6 @@ def _index1_into(  # noqa: PLR0917
     slide = (not airborne) and (not stick)
     fr = sigma * mu_d  # xH row gains fr × (zH row) while sliding
     n = nf + 4
-    K = np.empty((n, n))
-    rhs = np.empty(n)
     for a in range(nf):
         j = free[a]
         for b in range(nf):
@@ -392,6 +440,63 @@ def _index1_into(  # noqa: PLR0917
     return ok
 
 
+@_jit_inline
+def _index1_ws(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    sigma: int,
+    acc: FloatArray,
+    forces: FloatArray,
+    ew: EvalWorkspace,
+) -> bool:
+    """:func:`_index1_core` with cos/sin of the angles computed here (into ``ew``)."""
+    cq, sq = ew[11], ew[12]
+    for k in range(6):
+        cq[k] = math.cos(q[k])
+        sq[k] = math.sin(q[k])
+    return _index1_core(q, v, P, airborne, flat, stick, sigma, acc, forces, ew, cq, sq)
+
+
+@_jit
+def _eval_ws() -> EvalWorkspace:
+    """Scratch of one index-1 evaluation: C, S, M, Qf, Ci, γ, γ̇², held, free, K, rhs, cos, sin."""
+    return (
+        np.empty((9, 6)),
+        np.empty((9, 6)),
+        np.empty((NQ, NQ)),
+        np.empty(NQ),
+        np.zeros((4, NQ)),
+        np.empty(4),
+        np.empty(6),
+        np.zeros(NQ, dtype=np.bool_),
+        np.empty(NQ, dtype=np.int64),
+        np.empty((NQ + 4, NQ + 4)),
+        np.empty(NQ + 4),
+        np.empty(6),
+        np.empty(6),
+    )
+
+
+@_jit
+def _index1_into(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    sigma: int,
+    acc: FloatArray,
+    forces: FloatArray,
+) -> bool:
+    """:func:`_index1_ws` with its own scratch space (for callers outside the hot loop)."""
+    return _index1_ws(q, v, P, airborne, flat, stick, sigma, acc, forces, _eval_ws())
+
+
 @_jit
 def index1(  # noqa: PLR0917
     q: FloatArray, v: FloatArray, P: FloatArray, airborne: int, flat: int, stick: int, sigma: int
@@ -404,7 +509,7 @@ def index1(  # noqa: PLR0917
 
 
 # --- constraints and projection ------------------------------------------------------------
-@_jit
+@_jit_inline
 def _constraints(  # noqa: PLR0917
     q: FloatArray,
     P: FloatArray,
@@ -413,15 +518,27 @@ def _constraints(  # noqa: PLR0917
     x_stick: float,
     res: FloatArray,
     Cm: FloatArray,
+    cq: FloatArray,
+    sq: FloatArray,
 ) -> float:
-    """Residual [Φ, Ψ, ground − target] into ``res``, rows into ``Cm``; returns max |res|."""
+    """Residual [Φ, Ψ, ground − target] into ``res``, rows into ``Cm``; returns max |res|.
+
+    cos γ_k, sin γ_k (k < 6) go into ``cq``, ``sq`` for an evaluation at the same q.
+    """
     px = 0.0
     pz = 0.0
     for k in range(NQ):
         Cm[0, k] = 0.0
         Cm[1, k] = 0.0
     for k in range(6):
-        c, s = _term(q[k], P, R_LOOP, k)
+        ck = math.cos(q[k])
+        sk = math.sin(q[k])
+        cq[k] = ck
+        sq[k] = sk
+        ca = P[P_CA + 6 * R_LOOP + k]
+        sa = P[P_SA + 6 * R_LOOP + k]
+        c = ca * ck - sa * sk
+        s = sa * ck + ca * sk
         px += c
         pz += s
         Cm[0, k] = -s
@@ -448,26 +565,122 @@ def _constraints(  # noqa: PLR0917
     return big
 
 
-@_jit
-def _min_norm_correction(Cm: FloatArray, r: FloatArray, nc: int, out: FloatArray) -> bool:
-    """out = Cmᵀ (Cm Cmᵀ)⁻¹ r."""
-    A = np.empty((nc, nc))
-    b = np.empty(nc)
-    for i in range(nc):
-        b[i] = r[i]
-        for j in range(nc):
-            s = 0.0
+@_jit_inline
+def _min_norm_held(  # noqa: PLR0917
+    Cm: FloatArray,
+    r: FloatArray,
+    rows: IntArray,
+    ng: int,
+    out: FloatArray,
+    A: FloatArray,
+    b: FloatArray,
+    free: IntArray,
+) -> bool:
+    """out = Cmᵀ (Cm Cmᵀ)⁻¹ r for Cm = [4 internal rows; ``ng`` selector rows].
+
+    A selector row (coordinate ``rows[i]``) pins that coordinate's correction to its residual
+    r[4 + i]; the internal rows then take the minimum-norm correction of the free coordinates
+    alone: out_f = Ci_fᵀ (Ci_f Ci_fᵀ)⁻¹ (r_i − Ci_h r_h). The same correction as the full
+    (4 + ng)-row formula, with a 4 × 4 solve instead of up to 7 × 7.
+    """
+    for k in range(NQ):
+        out[k] = 0.0
+        free[k] = 1
+    for g in range(ng):
+        out[rows[g]] = r[4 + g]
+        free[rows[g]] = 0
+    for i in range(4):
+        s = r[i]
+        for g in range(ng):
+            s -= Cm[i, rows[g]] * r[4 + g]
+        b[i] = s
+        for j in range(i, 4):
+            t = 0.0
             for k in range(NQ):
-                s += Cm[i, k] * Cm[j, k]
-            A[i, j] = s
-    if not _solve_inplace(A, b, nc):
+                if free[k]:
+                    t += Cm[i, k] * Cm[j, k]
+            A[i, j] = t
+            A[j, i] = t
+    if not _solve_inplace(A, b, 4):
         return False
     for k in range(NQ):
-        s = 0.0
-        for i in range(nc):
-            s += Cm[i, k] * b[i]
-        out[k] = s
+        if free[k]:
+            t = 0.0
+            for i in range(4):
+                t += Cm[i, k] * b[i]
+            out[k] = t
     return True
+
+
+@_jit
+def _proj_ws() -> ProjWorkspace:
+    """Scratch of one projection: rows, residual, rows Cm, dq, Cm q̇, A, b, free, cos, sin."""
+    return (
+        np.empty(3, dtype=np.int64),
+        np.empty(7),
+        np.empty((7, NQ)),
+        np.empty(NQ),
+        np.empty(7),
+        np.empty((7, 7)),
+        np.empty(7),
+        np.empty(NQ, dtype=np.int64),
+        np.empty(6),
+        np.empty(6),
+    )
+
+
+@_jit_inline
+def _project_ws(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    x_stick: float,
+    tol: float,
+    qp: FloatArray,
+    vp: FloatArray,
+    pw: ProjWorkspace,
+) -> float:
+    """Project q onto Φ = Ψ = ground = 0 and q̇ onto the tangent space; returns the residual.
+
+    The residual is max |[Φ, Ψ, ground − target]| at the projected q (what
+    :func:`constraint_residual_max` gives there). A negative return value means the
+    projection failed. ``pw`` is the scratch space of :func:`_proj_ws`; on success its
+    ``cos``/``sin`` entries hold those of the projected angles.
+    """
+    rows, res, Cm, dq, cv, A, b, free, cq, sq = pw
+    ng = _ground_rows(airborne, flat, stick, rows)
+    nc = 4 + ng
+    for k in range(NQ):
+        qp[k] = q[k]
+    big = 0.0
+    converged = False
+    for _ in range(8):
+        big = _constraints(qp, P, rows, ng, x_stick, res, Cm, cq, sq)
+        if big <= tol:
+            converged = True
+            break
+        if not _min_norm_held(Cm, res, rows, ng, dq, A, b, free):
+            return -1.0
+        for k in range(NQ):
+            qp[k] -= dq[k]
+    if not converged:
+        big = _constraints(qp, P, rows, ng, x_stick, res, Cm, cq, sq)
+        if big > 1e-9 or not math.isfinite(big):
+            return -1.0
+    # ``big`` and ``Cm`` now belong to the final qp (evaluating them again gives the same bits).
+    for i in range(nc):
+        s = 0.0
+        for k in range(NQ):
+            s += Cm[i, k] * v[k]
+        cv[i] = s
+    if not _min_norm_held(Cm, cv, rows, ng, dq, A, b, free):
+        return -1.0
+    for k in range(NQ):
+        vp[k] = v[k] - dq[k]
+    return big
 
 
 @_jit
@@ -483,45 +696,8 @@ def _project_into(  # noqa: PLR0917
     qp: FloatArray,
     vp: FloatArray,
 ) -> float:
-    """Project q onto Φ = Ψ = ground = 0 and q̇ onto the tangent space; returns the residual.
-
-    A negative return value means the projection failed.
-    """
-    rows = np.empty(3, dtype=np.int64)
-    ng = _ground_rows(airborne, flat, stick, rows)
-    nc = 4 + ng
-    res = np.empty(7)
-    Cm = np.empty((7, NQ))
-    dq = np.empty(NQ)
-    for k in range(NQ):
-        qp[k] = q[k]
-    big = 0.0
-    converged = False
-    for _ in range(8):
-        big = _constraints(qp, P, rows, ng, x_stick, res, Cm)
-        if big <= tol:
-            converged = True
-            break
-        if not _min_norm_correction(Cm, res, nc, dq):
-            return -1.0
-        for k in range(NQ):
-            qp[k] -= dq[k]
-    if not converged:
-        big = _constraints(qp, P, rows, ng, x_stick, res, Cm)
-        if big > 1e-9 or not math.isfinite(big):
-            return -1.0
-    big_final = _constraints(qp, P, rows, ng, x_stick, res, Cm)
-    cv = np.empty(7)
-    for i in range(nc):
-        s = 0.0
-        for k in range(NQ):
-            s += Cm[i, k] * v[k]
-        cv[i] = s
-    if not _min_norm_correction(Cm, cv, nc, dq):
-        return -1.0
-    for k in range(NQ):
-        vp[k] = v[k] - dq[k]
-    return big_final
+    """:func:`_project_ws` with its own scratch space."""
+    return _project_ws(q, v, P, airborne, flat, stick, x_stick, tol, qp, vp, _proj_ws())
 
 
 @_jit
@@ -551,10 +727,62 @@ def constraint_residual_max(  # noqa: PLR0917
     ng = _ground_rows(airborne, flat, stick, rows)
     res = np.empty(7)
     Cm = np.empty((7, NQ))
-    return _constraints(q, P, rows, ng, x_stick, res, Cm)
+    return _constraints(q, P, rows, ng, x_stick, res, Cm, np.empty(6), np.empty(6))
 
 
 # --- one Newmark step ----------------------------------------------------------------------
+@_jit
+def _refresh_ws(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    f0: FloatArray,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    sigma: int,
+    jq: FloatArray,
+    jv: FloatArray,
+    ew: EvalWorkspace,
+    nw: NewtonWorkspaceT,
+) -> bool:
+    """Forward-difference ∂a/∂q and ∂a/∂q̇ at (q, q̇), where a(q, q̇) = ``f0``.
+
+    a does not depend on xH, zH or their rates (the index-1 equations are invariant under a
+    translation of the mechanism, and gravity is a constant force), so those four columns are
+    exactly zero: a difference there would evaluate the same inputs and give 0.0 to the bit.
+    12 evaluations instead of 16.
+    """
+    acc, frc, x, y = nw[7], nw[8], nw[9], nw[10]
+    for k in range(NQ):
+        x[k] = q[k]
+        y[k] = v[k]
+    eps = math.sqrt(2.220446049250313e-16)
+    for i in range(NQ):
+        for j in range(6, NQ):
+            jq[i, j] = 0.0
+            jv[i, j] = 0.0
+    for j in range(6):
+        d = eps * max(1.0, abs(q[j]))
+        x[j] = q[j] + d
+        d = x[j] - q[j]
+        if not _index1_ws(x, v, P, airborne, flat, stick, sigma, acc, frc, ew):
+            return False
+        for i in range(NQ):
+            jq[i, j] = (acc[i] - f0[i]) / d
+        x[j] = q[j]
+    for j in range(6):
+        d = eps * max(1.0, abs(v[j]))
+        y[j] = v[j] + d
+        d = y[j] - v[j]
+        if not _index1_ws(q, y, P, airborne, flat, stick, sigma, acc, frc, ew):
+            return False
+        for i in range(NQ):
+            jv[i, j] = (acc[i] - f0[i]) / d
+        y[j] = v[j]
+    return True
+
+
 @_jit
 def _refresh_jacobians(  # noqa: PLR0917
     q: FloatArray,
@@ -568,31 +796,8 @@ def _refresh_jacobians(  # noqa: PLR0917
     jq: FloatArray,
     jv: FloatArray,
 ) -> bool:
-    """Forward-difference ∂a/∂q and ∂a/∂q̇ at (q, q̇), where a(q, q̇) = ``f0``."""
-    acc = np.empty(NQ)
-    frc = np.empty(3)
-    x = q.copy()
-    eps = math.sqrt(2.220446049250313e-16)
-    for j in range(NQ):
-        d = eps * max(1.0, abs(q[j]))
-        x[j] = q[j] + d
-        d = x[j] - q[j]
-        if not _index1_into(x, v, P, airborne, flat, stick, sigma, acc, frc):
-            return False
-        for i in range(NQ):
-            jq[i, j] = (acc[i] - f0[i]) / d
-        x[j] = q[j]
-    y = v.copy()
-    for j in range(NQ):
-        d = eps * max(1.0, abs(v[j]))
-        y[j] = v[j] + d
-        d = y[j] - v[j]
-        if not _index1_into(q, y, P, airborne, flat, stick, sigma, acc, frc):
-            return False
-        for i in range(NQ):
-            jv[i, j] = (acc[i] - f0[i]) / d
-        y[j] = v[j]
-    return True
+    """:func:`_refresh_ws` with its own scratch space."""
+    return _refresh_ws(q, v, f0, P, airborne, flat, stick, sigma, jq, jv, _eval_ws(), _newton_ws())
 
 
 @_jit
@@ -604,6 +809,133 @@ def _build_iteration_matrix(  # noqa: PLR0917
             W[i, j] = -hh4 * jq[i, j] - h2 * jv[i, j]
         W[i, i] += 1.0
     return _lu_factor(W, piv, NQ)
+
+
+@_jit
+def _newton_ws() -> NewtonWorkspaceT:
+    """Scratch vectors of one Newmark step: (q_b, q̇_b, q̈ iterate, q, q̇, a, Δ, acc, forces, x, y)."""
+    return (
+        np.empty(NQ),
+        np.empty(NQ),
+        np.empty(NQ),
+        np.empty(NQ),
+        np.empty(NQ),
+        np.empty(NQ),
+        np.empty(NQ),
+        np.empty(NQ),
+        np.empty(3),
+        np.empty(NQ),
+        np.empty(NQ),
+    )
+
+
+@_jit_inline
+def _newmark_ws(  # noqa: PLR0917
+    q: FloatArray,
+    v: FloatArray,
+    a: FloatArray,
+    a_guess: FloatArray,
+    h: float,
+    P: FloatArray,
+    airborne: int,
+    flat: int,
+    stick: int,
+    sigma: int,
+    x_stick: float,
+    tol: float,
+    max_iter: int,
+    theta_refresh: float,
+    jq: FloatArray,
+    jv: FloatArray,
+    W: FloatArray,
+    piv: IntArray,
+    meta: FloatArray,
+    ew: EvalWorkspace,
+    pw: ProjWorkspace,
+    nw: NewtonWorkspaceT,
+    q1: FloatArray,
+    v1: FloatArray,
+    a1: FloatArray,
+    f1: FloatArray,
+) -> tuple[int, int, float]:
+    """:func:`newmark_step_kernel` into ``q1, v1, a1, f1`` with the caller's scratch space.
+
+    Returns (evaluations, status, constraint residual after projection).
+    """
+    hh4 = 0.25 * h * h
+    h2 = 0.5 * h
+    qb, vb, an, qt, vt, f, dx = nw[0], nw[1], nw[2], nw[3], nw[4], nw[5], nw[6]
+    frc = nw[8]
+    for k in range(NQ):
+        qb[k] = q[k] + h * v[k] + hh4 * a[k]
+        vb[k] = v[k] + h2 * a[k]
+        an[k] = a_guess[k]
+    mode_code = float(airborne + 2 * flat + 4 * stick + 8 * (sigma + 1))
+    n_eval = 0
+    fresh = False
+    converged = False
+    norm_prev = 0.0
+    it = 0
+    while it < max_iter:
+        for k in range(NQ):
+            qt[k] = qb[k] + hh4 * an[k]
+            vt[k] = vb[k] + h2 * an[k]
+        if not _index1_ws(qt, vt, P, airborne, flat, stick, sigma, f, frc, ew):
+            return n_eval, STATUS_SINGULAR, 0.0
+        n_eval += 1
+        if meta[M_VALID] == 0.0 or meta[M_MODE] != mode_code:
+            # _refresh_ws uses nw[7:] as scratch (f, nw[5], is its base value).
+            if not _refresh_ws(qt, vt, f, P, airborne, flat, stick, sigma, jq, jv, ew, nw):
+                return n_eval, STATUS_SINGULAR, 0.0
+            n_eval += 12
+            meta[M_VALID] = 1.0
+            meta[M_MODE] = mode_code
+            meta[M_H] = -1.0
+            meta[M_REFRESH] += 1.0
+            fresh = True
+        if meta[M_H] != h:
+            if not _build_iteration_matrix(jq, jv, hh4, h2, W, piv):
+                return n_eval, STATUS_SINGULAR, 0.0
+            meta[M_H] = h
+        scale = 0.0
+        for k in range(NQ):
+            dx[k] = f[k] - an[k]
+            scale = max(scale, abs(f[k]))
+        scale = tol * (1.0 + scale)
+        _lu_solve(W, piv, dx, NQ)
+        norm = 0.0
+        for k in range(NQ):
+            an[k] += dx[k]
+            norm = max(norm, abs(dx[k]))
+        if not math.isfinite(norm):
+            break
+        if norm <= scale:
+            converged = True
+            break
+        if it > 0:
+            theta = norm / norm_prev
+            meta[M_THETA] = theta
+            if theta < 1.0 and theta / (1.0 - theta) * norm <= scale:
+                converged = True
+                break
+            if theta > theta_refresh and not fresh:
+                # The reused Jacobians went stale: refresh at the next iterate.
+                meta[M_VALID] = 0.0
+        norm_prev = norm
+        it += 1
+    meta[M_ITER] += it + 1
+    if not converged:
+        return n_eval, STATUS_DIVERGED, 0.0
+    for k in range(NQ):
+        qt[k] = qb[k] + hh4 * an[k]
+        vt[k] = vb[k] + h2 * an[k]
+    r = _project_ws(qt, vt, P, airborne, flat, stick, x_stick, 1e-14, q1, v1, pw)
+    if r < 0.0:
+        return n_eval, STATUS_PROJECTION, 0.0
+    # The projection's last constraint evaluation was at q1: reuse its cos/sin.
+    if not _index1_core(q1, v1, P, airborne, flat, stick, sigma, a1, f1, ew, pw[8], pw[9]):
+        return n_eval, STATUS_SINGULAR, r
+    return n_eval + 1, STATUS_OK, r
 
 
 @_jit
@@ -635,87 +967,39 @@ def newmark_step_kernel(  # noqa: PLR0917
     status, constraint residual after projection). ``jq``, ``jv``, ``W``, ``piv`` and ``meta``
     are the caller's workspace, reused across calls.
     """
-    hh4 = 0.25 * h * h
-    h2 = 0.5 * h
-    qb = np.empty(NQ)
-    vb = np.empty(NQ)
-    for k in range(NQ):
-        qb[k] = q[k] + h * v[k] + hh4 * a[k]
-        vb[k] = v[k] + h2 * a[k]
-    an = a_guess.copy()
-    qt = np.empty(NQ)
-    vt = np.empty(NQ)
-    f = np.empty(NQ)
-    frc = np.empty(3)
-    dx = np.empty(NQ)
     q1 = np.empty(NQ)
     v1 = np.empty(NQ)
     a1 = np.empty(NQ)
     f1 = np.empty(3)
-    mode_code = float(airborne + 2 * flat + 4 * stick + 8 * (sigma + 1))
-    n_eval = 0
-    fresh = False
-    converged = False
-    norm_prev = 0.0
-    it = 0
-    while it < max_iter:
-        for k in range(NQ):
-            qt[k] = qb[k] + hh4 * an[k]
-            vt[k] = vb[k] + h2 * an[k]
-        if not _index1_into(qt, vt, P, airborne, flat, stick, sigma, f, frc):
-            return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, 0.0
-        n_eval += 1
-        if meta[M_VALID] == 0.0 or meta[M_MODE] != mode_code:
-            if not _refresh_jacobians(qt, vt, f, P, airborne, flat, stick, sigma, jq, jv):
-                return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, 0.0
-            n_eval += 2 * NQ
-            meta[M_VALID] = 1.0
-            meta[M_MODE] = mode_code
-            meta[M_H] = -1.0
-            meta[M_REFRESH] += 1.0
-            fresh = True
-        if meta[M_H] != h:
-            if not _build_iteration_matrix(jq, jv, hh4, h2, W, piv):
-                return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, 0.0
-            meta[M_H] = h
-        scale = 0.0
-        for k in range(NQ):
-            dx[k] = f[k] - an[k]
-            scale = max(scale, abs(f[k]))
-        scale = tol * (1.0 + scale)
-        _lu_solve(W, piv, dx, NQ)
-        norm = 0.0
-        for k in range(NQ):
-            an[k] += dx[k]
-            norm = max(norm, abs(dx[k]))
-        if not math.isfinite(norm):
-            break
-        if norm <= scale:
-            converged = True
-            break
-        if it > 0:
-            theta = norm / norm_prev
-            meta[M_THETA] = theta
-            if theta < 1.0 and theta / (1.0 - theta) * norm <= scale:
-                converged = True
-                break
-            if theta > theta_refresh and not fresh:
-                # The reused Jacobians went stale: refresh at the next iterate.
-                meta[M_VALID] = 0.0
-        norm_prev = norm
-        it += 1
-    meta[M_ITER] += it + 1
-    if not converged:
-        return q1, v1, a1, f1, n_eval, STATUS_DIVERGED, 0.0
-    for k in range(NQ):
-        qt[k] = qb[k] + hh4 * an[k]
-        vt[k] = vb[k] + h2 * an[k]
-    r = _project_into(qt, vt, P, airborne, flat, stick, x_stick, 1e-14, q1, v1)
-    if r < 0.0:
-        return q1, v1, a1, f1, n_eval, STATUS_PROJECTION, 0.0
-    if not _index1_into(q1, v1, P, airborne, flat, stick, sigma, a1, f1):
-        return q1, v1, a1, f1, n_eval, STATUS_SINGULAR, r
-    return q1, v1, a1, f1, n_eval + 1, STATUS_OK, r
+    n_eval, status, r = _newmark_ws(
+        q,
+        v,
+        a,
+        a_guess,
+        h,
+        P,
+        airborne,
+        flat,
+        stick,
+        sigma,
+        x_stick,
+        tol,
+        max_iter,
+        theta_refresh,
+        jq,
+        jv,
+        W,
+        piv,
+        meta,
+        _eval_ws(),
+        _proj_ws(),
+        _newton_ws(),
+        q1,
+        v1,
+        a1,
+        f1,
+    )
+    return q1, v1, a1, f1, n_eval, status, r
 
 
 # --- flight --------------------------------------------------------------------------------
@@ -733,6 +1017,12 @@ def ballistic_shift(  # noqa: PLR0917
     mtot = P[P_MTOT]
     qs = q.copy()
     vs = v.copy()
+    # cos/sin of each angle once (γ1..γ6 are not shifted; _term would recompute them per term).
+    cq = np.empty(6)
+    sq = np.empty(6)
+    for k in range(6):
+        cq[k] = math.cos(q[k])
+        sq[k] = math.sin(q[k])
     cx = 0.0
     cz = 0.0
     for i in range(6):
@@ -740,9 +1030,10 @@ def ballistic_shift(  # noqa: PLR0917
         xi = 0.0
         zi = 0.0
         for k in range(6):
-            c, s = _term(q[k], P, i, k)
-            xi += c
-            zi += s
+            ca = P[P_CA + 6 * i + k]
+            sa = P[P_SA + 6 * i + k]
+            xi += ca * cq[k] - sa * sq[k]
+            zi += sa * cq[k] + ca * sq[k]
         cx += m * (q[6] + xi)
         cz += m * (q[7] + zi)
     qs[6] += c0[0] + v0[0] * dt - cx / mtot
@@ -753,10 +1044,11 @@ def ballistic_shift(  # noqa: PLR0917
         jx = 0.0
         jz = 0.0
         for i in range(6):
-            c, s = _term(qs[k], P, i, k)
+            ca = P[P_CA + 6 * i + k]
+            sa = P[P_SA + 6 * i + k]
             m = P[P_MASS + i]
-            jx -= m * s
-            jz += m * c
+            jx -= m * (sa * cq[k] + ca * sq[k])
+            jz += m * (ca * cq[k] - sa * sq[k])
         vx += jx * v[k]
         vz += jz * v[k]
     vs[6] += v0[0] - vx / mtot
@@ -793,7 +1085,7 @@ MODE_SIZE = 5
 SET_SIZE = 13
 
 
-@_jit
+@_jit_inline
 def _event_functions(  # noqa: PLR0917
     q: FloatArray,
     v: FloatArray,
@@ -831,7 +1123,7 @@ def _event_functions(  # noqa: PLR0917
     return n
 
 
-@_jit
+@_jit_inline
 def _trial_step(  # noqa: PLR0917
     q: FloatArray,
     v: FloatArray,
@@ -848,9 +1140,19 @@ def _trial_step(  # noqa: PLR0917
     W: FloatArray,
     piv: IntArray,
     meta: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, int]:
-    """A Newmark step, then the flight's ballistic translation when ``mode[4]`` is set."""
-    q1, v1, a1, f1, n_eval, status, _ = newmark_step_kernel(
+    ew: EvalWorkspace,
+    pw: ProjWorkspace,
+    nw: NewtonWorkspaceT,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, int, int, float]:
+    """A Newmark step, then the flight's ballistic translation when ``mode[4]`` is set.
+
+    Returns (q₊, q̇₊, q̈₊, forces₊, evaluations, status, constraint residual at q₊).
+    """
+    q1 = np.empty(NQ)
+    v1 = np.empty(NQ)
+    a1 = np.empty(NQ)
+    f1 = np.empty(3)
+    n_eval, status, r = _newmark_ws(
         q,
         v,
         a,
@@ -870,10 +1172,46 @@ def _trial_step(  # noqa: PLR0917
         W,
         piv,
         meta,
+        ew,
+        pw,
+        nw,
+        q1,
+        v1,
+        a1,
+        f1,
     )
     if status == STATUS_OK and mode[4]:
         q1, v1 = ballistic_shift(q1, v1, P, setting[7:9], setting[9:11], t_start + h - setting[11])
-    return q1, v1, a1, f1, n_eval, status
+        r = constraint_residual_max(q1, P, mode[0], mode[1], mode[2], setting[0])
+    return q1, v1, a1, f1, n_eval, status, r
+
+
+@_jit_inline
+def _extrapolate(a: FloatArray, hist: FloatArray, n_hist: int, s: float, out: FloatArray) -> None:
+    """Newton start for a step of s × h: q̈ extrapolated from a and ``n_hist`` past steps.
+
+    The Lagrange polynomial through q̈ at τ = 0, −1, −2, −3 (units of h, newest first),
+    evaluated at τ = s; at s = 1 this is the main step's predictor.
+    """
+    if n_hist >= 3:
+        w0 = (s + 1.0) * (s + 2.0) * (s + 3.0) / 6.0
+        w1 = -s * (s + 2.0) * (s + 3.0) / 2.0
+        w2 = s * (s + 1.0) * (s + 3.0) / 2.0
+        w3 = -s * (s + 1.0) * (s + 2.0) / 6.0
+        for k in range(NQ):
+            out[k] = w0 * a[k] + w1 * hist[0, k] + w2 * hist[1, k] + w3 * hist[2, k]
+    elif n_hist == 2:
+        w0 = (s + 1.0) * (s + 2.0) / 2.0
+        w1 = -s * (s + 2.0)
+        w2 = s * (s + 1.0) / 2.0
+        for k in range(NQ):
+            out[k] = w0 * a[k] + w1 * hist[0, k] + w2 * hist[1, k]
+    elif n_hist == 1:
+        for k in range(NQ):
+            out[k] = (1.0 + s) * a[k] - s * hist[0, k]
+    else:
+        for k in range(NQ):
+            out[k] = a[k]
 
 
 @_jit
@@ -906,9 +1244,9 @@ def advance_phase(  # noqa: PLR0917
 
     Accepted steps go into rows of T, Q, V, A, Fo (the start record is not stored). On a
     crossing the earliest event is located by Illinois regula falsi on the step size, to
-    ``setting[4]`` seconds, and its record is stored last. ``hist`` holds q̈ of the ``n_hist``
-    (0-2) steps before the start, newest first, for the Newton predictor (linear or quadratic
-    extrapolation), and is updated in place. Returns (rows stored, status, event code or step
+    ``setting[4]`` seconds, and its record is stored last. ``hist`` (rows ≤ 3) holds q̈ of the
+    ``n_hist`` (0 to its rows) steps before the start, newest first, for the Newton predictor
+    (linear, quadratic or cubic extrapolation), and is updated in place. Returns (rows stored, status, event code or step
     status, the new ``n_hist``). ``stats`` accumulates [evaluations, steps, max residual, event re-steps].
     """
     h = setting[1]
@@ -929,6 +1267,10 @@ def advance_phase(  # noqa: PLR0917
     v = v0.copy()
     a = a0.copy()
     guess = np.empty(NQ)
+    ew = _eval_ws()
+    pw = _proj_ws()
+    nw = _newton_ws()
+    n_hist_max = hist.shape[0]
     n = 0
     for _ in range(max_steps):
         if t >= t_max:
@@ -936,14 +1278,16 @@ def advance_phase(  # noqa: PLR0917
         if n >= cap - 1:
             return n, PHASE_FULL, 0, n_hist
         for k in range(NQ):
-            if n_hist >= 2:
+            if n_hist >= 3:
+                guess[k] = 4.0 * a[k] - 6.0 * hist[0, k] + 4.0 * hist[1, k] - hist[2, k]
+            elif n_hist == 2:
                 guess[k] = 3.0 * (a[k] - hist[0, k]) + hist[1, k]
             elif n_hist == 1:
                 guess[k] = 2.0 * a[k] - hist[0, k]
             else:
                 guess[k] = a[k]
-        q1, v1, a1, f1, n_eval, status = _trial_step(
-            q, v, a, guess, h, t, P, mode, setting, max_iter, jq, jv, W, piv, meta
+        q1, v1, a1, f1, n_eval, status, r = _trial_step(
+            q, v, a, guess, h, t, P, mode, setting, max_iter, jq, jv, W, piv, meta, ew, pw, nw
         )
         stats[0] += n_eval
         stats[1] += 1.0
@@ -964,7 +1308,7 @@ def advance_phase(  # noqa: PLR0917
             best_h = h
             best_kind = -1
             best_is_new = True
-            bq, bv, ba, bf = q1, v1, a1, f1
+            bq, bv, ba, bf, br = q1, v1, a1, f1, r
             for i in range(n_ev):
                 if not (g_prev[i] > 0.0 and g_new[i] < 0.0):
                     continue
@@ -974,14 +1318,32 @@ def advance_phase(  # noqa: PLR0917
                 hi = h
                 g_lo = g_prev[i]
                 g_hi = g_new[i]
-                hq, hv, ha, hf = q1, v1, a1, f1
+                hq, hv, ha, hf, hr = q1, v1, a1, f1, r
                 side = 0
                 while hi - lo > ev_tol:
                     hs = (lo * g_hi - hi * g_lo) / (g_hi - g_lo)
                     if not lo < hs < hi:
                         hs = 0.5 * (lo + hi)
-                    tq, tv, ta, tf, n_eval, status = _trial_step(
-                        q, v, a, a, hs, t, P, mode, setting, max_iter, jq, jv, W, piv, meta
+                    _extrapolate(a, hist, n_hist, hs / h, guess)
+                    tq, tv, ta, tf, n_eval, status, tr = _trial_step(
+                        q,
+                        v,
+                        a,
+                        guess,
+                        hs,
+                        t,
+                        P,
+                        mode,
+                        setting,
+                        max_iter,
+                        jq,
+                        jv,
+                        W,
+                        piv,
+                        meta,
+                        ew,
+                        pw,
+                        nw,
                     )
                     stats[0] += n_eval
                     stats[3] += 1.0
@@ -991,7 +1353,7 @@ def advance_phase(  # noqa: PLR0917
                     gv = g_try[i]
                     if gv < 0.0:
                         hi, g_hi = hs, gv
-                        hq, hv, ha, hf = tq, tv, ta, tf
+                        hq, hv, ha, hf, hr = tq, tv, ta, tf, tr
                         if side == -1:
                             g_lo *= 0.5
                         side = -1
@@ -1002,27 +1364,27 @@ def advance_phase(  # noqa: PLR0917
                         side = 1
                     if gv == 0.0 or abs(gv) < 1e-13:
                         hi = hs
-                        hq, hv, ha, hf = tq, tv, ta, tf
+                        hq, hv, ha, hf, hr = tq, tv, ta, tf, tr
                         break
                 close = abs(hi - best_h) <= 1e-9 * max(abs(hi), abs(best_h))
                 if hi < best_h or (close and best_is_new):
                     best_h, best_kind, best_is_new = hi, codes[i], False
-                    bq, bv, ba, bf = hq, hv, ha, hf
+                    bq, bv, ba, bf, br = hq, hv, ha, hf, hr
             T[n] = t + best_h
             Q[n] = bq
             V[n] = bv
             A[n] = ba
             Fo[n] = bf
-            r = constraint_residual_max(bq, P, mode[0], mode[1], mode[2], setting[0])
-            stats[2] = max(stats[2], r)
+            stats[2] = max(stats[2], br)
             n += 1
-            if not r <= res_limit:
+            if not br <= res_limit:
                 return n, PHASE_RESIDUAL, 0, 0
             return n, PHASE_EVENT, best_kind, 0
         for k in range(NQ):
-            hist[1, k] = hist[0, k]
+            for j in range(n_hist_max - 1, 0, -1):
+                hist[j, k] = hist[j - 1, k]
             hist[0, k] = a[k]
-        n_hist = min(n_hist + 1, 2)
+        n_hist = min(n_hist + 1, n_hist_max)
         t = t + h
         q, v, a = q1, v1, a1
         T[n] = t
@@ -1031,7 +1393,6 @@ def advance_phase(  # noqa: PLR0917
         A[n] = a1
         Fo[n] = f1
         n += 1
-        r = constraint_residual_max(q1, P, mode[0], mode[1], mode[2], setting[0])
         stats[2] = max(stats[2], r)
         if not r <= res_limit:
             return n, PHASE_RESIDUAL, 0, n_hist

@@ -231,7 +231,7 @@ def newmark_step(  # noqa: PLR0917
 
     The implicit equation for q̈₊ is solved by modified Newton to ``options.iteration_tol``
     (relative on q̈), with the Jacobians of ``workspace`` reused (a fresh one if ``None``).
-    Evaluations count every index-1 solve, including the 16 of each Jacobian refresh.
+    Evaluations count every index-1 solve, including the 12 of each Jacobian refresh.
     """
     ws = workspace if workspace is not None else NewtonWorkspace()
     q1, v1, a1, f1, n_eval, status, _ = kernel.newmark_step_kernel(
@@ -408,7 +408,7 @@ def run_phase(  # noqa: PLR0917
     stats[2] = traj.residual_max
     stats[3] = traj.event_steps
     iterations_before = traj.iterations
-    hist = np.zeros((2, NQ))
+    hist = np.zeros((3, NQ))  # q̈ of the last three steps: cubic predictor
     n_hist = 0
     path = (
         np.zeros(5)
