@@ -22,16 +22,19 @@ def test_emulated_profile_runs_at_rate_and_exits_cleanly(mode: list[str]) -> Non
     )
     text = out.stdout + out.stderr
     assert out.returncode == 0, text
-    summary = next(
-        line for line in text.splitlines() if line.startswith("[monitor]") and "msgs" in line
-    )
+    # Several processes share the launcher's stdout: find each summary by its shape, anywhere.
+    found = re.search(r"\[monitor\] servo/states: .*?board/state: [^;\n]*", text)
+    assert found is not None, text[-3000:]
+    summary = found.group(0)
     rates = dict(re.findall(r"(servo/states|board/state): \d+ msgs, ([\d.]+) Hz", summary))
     # +-25 %: on 2 shared cores a starved emulator process makes transactions miss their
     # deadline and be retried, which costs poll cycles (seen: 39 Hz under load 4-5)
     assert float(rates["servo/states"]) == pytest.approx(50.0, rel=0.25), summary
     assert float(rates["board/state"]) == pytest.approx(20.0, rel=0.25), summary
     assert "OK" in summary and "STALE" not in summary, summary
-    power = next(line for line in text.splitlines() if line.startswith("[power_monitor]"))
+    found_power = re.search(r"\[power_monitor\] [^\n]*", text)
+    assert found_power is not None, text[-3000:]
+    power = found_power.group(0)
     assert "battery 7.60 V" in power, power  # the board emulator's default battery channel
     names = ["servo_bus_emulator", "board_emulator"]
     if not mode:
