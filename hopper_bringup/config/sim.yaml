@@ -83,3 +83,4 @@
     charge_levels: [1.0, 0.6]      # a full hop, then a shorter one
     server_timeout_s: 30.0
     hop_timeout_s: 300.0           # s of node time for one hop, goal to result
+    start_delay_s: 8.0             # s of sim time (2 s of wall time) before the first hop

@@ -40,6 +40,13 @@ PARAMETERS: dict[str, ParamSpec] = {
         "longest wait for one hop's result, s",
         (1.0, 86400.0),
     ),
+    "start_delay_s": (
+        5.0,
+        T.PARAMETER_DOUBLE,
+        "wait after the robot is first ready, s (node clock): late joiners (a recorder, an "
+        "operator's tools) see the mission from its start",
+        (0.0, 3600.0),
+    ),
     "server_timeout_s": (
         30.0,
         T.PARAMETER_DOUBLE,
@@ -58,6 +65,8 @@ class MissionNode(Node):
         headings, charges = list(p["headings"]), list(p["charge_levels"])
         self._server_timeout_s = float(p["server_timeout_s"])
         self._hop_timeout_s = float(p["hop_timeout_s"])
+        self._start_delay_s = float(p["start_delay_s"])
+        self._ready_since_s: float | None = None
         self._hop_started_s = 0.0
         if len(headings) != len(charges):
             raise ValueError(
@@ -103,7 +112,13 @@ class MissionNode(Node):
                 self.failed = self.finished = True
             return
         ready = self._phase in (HopperState.PHASE_IDLE, HopperState.PHASE_LOCKED)
-        if not self._client.server_is_ready() or not ready:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if ready and self._client.server_is_ready() and self._ready_since_s is None:
+            self._ready_since_s = now
+        settled = (
+            self._ready_since_s is not None and now - self._ready_since_s >= self._start_delay_s
+        )
+        if not self._client.server_is_ready() or not ready or not settled:
             self._waited_s += 0.5
             if self._waited_s > self._server_timeout_s:
                 self.get_logger().error(
@@ -120,6 +135,7 @@ class MissionNode(Node):
             f"hop {index + 1}/{len(self._plan)}: heading {heading:.2f} rad, charge {charge:.2f}"
         )
         self._busy = True
+        self._waited_s = 0.0  # the server timeout counts the wait before each hop afresh
         self._hop_started_s = self.get_clock().now().nanoseconds * 1e-9
         future = self._client.send_goal_async(
             Hop.Goal(heading=float(heading), charge_level=float(charge)),
