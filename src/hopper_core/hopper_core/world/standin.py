@@ -253,14 +253,6 @@ class StandInWorld:
             uptime_ms=round(self._time_s * 1000.0),
         )
 
-    def with_servo_state(self, servo_id: int, position: float) -> None:
-        """Place a servo at ``position`` rad (test and scenario set-up)."""
-        servo = self._servos.get(servo_id)
-        if servo is None:
-            raise CommandError(f"unknown servo id {servo_id}")
-        servo.position = position
-        servo.goal = position
-
 
 __all__ = [
     "ADC_CHANNELS",
