@@ -10,6 +10,7 @@ It is read-only: no client publishing, services or parameters through the bridge
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import foxglove
@@ -18,8 +19,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from hopper_bringup.recorder import message_definition
+from hopper_core.config import check, param
+from hopper_core.errors import ConfigError
 from hopper_ros.msgconv import message_class
-from hopper_ros.parameters import ParamSpec, T, declare_table
+from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
 TOPICS = [
@@ -41,17 +44,22 @@ TYPES = [
     "hopper_msgs/msg/TakeoffReport",
 ]
 
-PARAMETERS: dict[str, ParamSpec] = {
-    "host": ("127.0.0.1", T.PARAMETER_STRING, "address the WebSocket server binds", None),
-    "port": (
-        8765,
-        T.PARAMETER_INTEGER,
-        "TCP port of the WebSocket server (0 = any free)",
-        (0, 65535),
-    ),
-    "topics": (TOPICS, T.PARAMETER_STRING_ARRAY, "topics to serve (relative names)", None),
-    "types": (TYPES, T.PARAMETER_STRING_ARRAY, "their types, pkg/msg/Type, same order", None),
-}
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """The bridge's server and what it serves."""
+
+    host: str = param("127.0.0.1", "", "address the WebSocket server binds")
+    port: int = param(8765, "", "TCP port of the WebSocket server (0 = any free)", 0, 65535)
+    topics: list[str] = param(TOPICS, "", "topics to serve (relative names)")
+    types: list[str] = param(TYPES, "", "their types, pkg/msg/Type, same order")
+
+    def __post_init__(self) -> None:
+        check(self)
+        if len(self.topics) != len(self.types):
+            raise ConfigError(
+                f"topics ({len(self.topics)}) and types ({len(self.types)}) differ in length"
+            )
 
 
 class BridgeNode(Node):
@@ -59,10 +67,8 @@ class BridgeNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("bridge", **kwargs)
-        p = declare_table(self, PARAMETERS)
-        topics, types = list(p["topics"]), list(p["types"])
-        if len(topics) != len(types):
-            raise ValueError(f"topics ({len(topics)}) and types ({len(types)}) differ in length")
+        c = declare_config(self, BridgeConfig)
+        topics, types = list(c.topics), list(c.types)
         self._channels: dict[str, Channel] = {}
         self.forwarded = 0
         for topic, type_name in zip(topics, types, strict=True):
@@ -85,13 +91,10 @@ class BridgeNode(Node):
                 qos,
                 raw=True,
             )
-        self._server = foxglove.start_server(
-            host=str(p["host"]), port=int(p["port"]), name="hopper"
-        )
+        self._server = foxglove.start_server(host=c.host, port=c.port, name="hopper")
         self.port = int(self._server.port)
         self.get_logger().info(
-            f"ready: Foxglove WebSocket on ws://{p['host']}:{self.port} "
-            f"({len(self._channels)} topics)"
+            f"ready: Foxglove WebSocket on ws://{c.host}:{self.port} ({len(self._channels)} topics)"
         )
 
     def _forward(self, name: str, data: bytes) -> None:

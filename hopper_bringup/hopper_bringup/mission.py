@@ -15,15 +15,18 @@ from __future__ import annotations
 
 import math
 import sys
+from dataclasses import dataclass
 from typing import Any
 
 from rclpy.action import ActionClient
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from hopper_core.config import check, param
+from hopper_core.errors import ConfigError
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import ErrorCode, HopperState, TakeoffReport
-from hopper_ros.parameters import ParamSpec, T, declare_table
+from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
 PHASE_NAMES = {
@@ -38,34 +41,38 @@ ERROR_NAMES = {
 }
 
 
-PARAMETERS: dict[str, ParamSpec] = {
-    "headings": (
-        [0.0],
-        T.PARAMETER_DOUBLE_ARRAY,
-        "heading of each hop, rad (map frame, CCW from x)",
-        None,
-    ),
-    "charge_levels": ([1.0], T.PARAMETER_DOUBLE_ARRAY, "charge level of each hop, 0..1", None),
-    "hop_timeout_s": (
+@dataclass(frozen=True)
+class MissionConfig:
+    """The mission's plan and its waits."""
+
+    headings: list[float] = param([0.0], "rad", "heading of each hop (map frame, CCW from x)")
+    charge_levels: list[float] = param([1.0], "", "charge level of each hop, 0..1", 0.0, 1.0)
+    hop_timeout_s: float = param(
         300.0,
-        T.PARAMETER_DOUBLE,
-        "longest wait for one hop's result, s (steady clock: it guards a process)",
-        (1.0, 86400.0),
-    ),
-    "start_delay_s": (
+        "s",
+        "longest wait for one hop's result (steady clock: it guards a process)",
+        1.0,
+        86400.0,
+    )
+    start_delay_s: float = param(
         5.0,
-        T.PARAMETER_DOUBLE,
-        "wait after the robot is first ready, s (steady clock): late joiners (a recorder, an "
-        "operator's tools) see the mission from its start",
-        (0.0, 3600.0),
-    ),
-    "server_timeout_s": (
-        30.0,
-        T.PARAMETER_DOUBLE,
-        "wait for the hop server and a ready robot, s (steady clock)",
-        (1.0, 3600.0),
-    ),
-}
+        "s",
+        "wait after the robot is first ready (steady clock): late joiners (a "
+        "recorder, an operator's tools) see the mission from its start",
+        0.0,
+        3600.0,
+    )
+    server_timeout_s: float = param(
+        30.0, "s", "wait for the hop server and a ready robot (steady clock)", 1.0, 3600.0
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+        if len(self.headings) != len(self.charge_levels):
+            raise ConfigError(
+                f"headings ({len(self.headings)}) and charge_levels ({len(self.charge_levels)}) "
+                "differ in length"
+            )
 
 
 class MissionNode(Node):
@@ -73,17 +80,13 @@ class MissionNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("mission", **kwargs)
-        p = declare_table(self, PARAMETERS)
-        headings, charges = list(p["headings"]), list(p["charge_levels"])
-        self._server_timeout_s = float(p["server_timeout_s"])
-        self._hop_timeout_s = float(p["hop_timeout_s"])
-        self._start_delay_s = float(p["start_delay_s"])
+        c = declare_config(self, MissionConfig)
+        headings, charges = list(c.headings), list(c.charge_levels)
+        self._server_timeout_s = c.server_timeout_s
+        self._hop_timeout_s = c.hop_timeout_s
+        self._start_delay_s = c.start_delay_s
         self._ready_since_s: float | None = None
         self._hop_started_s = 0.0
-        if len(headings) != len(charges):
-            raise ValueError(
-                f"headings ({len(headings)}) and charge_levels ({len(charges)}) differ in length"
-            )
         self._plan = list(zip(headings, charges, strict=True))
         self._client = ActionClient(self, Hop, "hopper/hop")
         self._results: list[tuple[int, str, bool]] = []

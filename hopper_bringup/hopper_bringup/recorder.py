@@ -38,8 +38,10 @@ from mcap.writer import CompressionType, Writer
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from hopper_core.config import check, param
+from hopper_core.errors import ConfigError
 from hopper_ros.msgconv import message_class
-from hopper_ros.parameters import ParamSpec, T, declare_table
+from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
 PRIMITIVES = {
@@ -350,29 +352,37 @@ def recover(src: Path, dst: Path) -> Recovery:
     return report
 
 
-PARAMETERS: dict[str, ParamSpec] = {
-    "topics": (
+@dataclass(frozen=True)
+class RecorderConfig:
+    """What the recorder writes, where, and how much a power cut may lose."""
+
+    topics: list[str] = param(
         ["servo/states", "board/state"],
-        T.PARAMETER_STRING_ARRAY,
+        "",
         "topics to record (relative names resolve in the namespace)",
-        None,
-    ),
-    "types": (
+    )
+    types: list[str] = param(
         ["hopper_msgs/msg/ServoStates", "hopper_msgs/msg/BoardState"],
-        T.PARAMETER_STRING_ARRAY,
+        "",
         "message type of each entry of topics",
-        None,
-    ),
-    "output_dir": ("out", T.PARAMETER_STRING, "directory of the MCAP files", None),
-    "prefix": ("hopper", T.PARAMETER_STRING, "file name prefix", None),
-    "chunk_duration_s": (
+    )
+    output_dir: str = param("out", "", "directory of the MCAP files")
+    prefix: str = param("hopper", "", "file name prefix")
+    chunk_duration_s: float = param(
         1.0,
-        T.PARAMETER_DOUBLE,
-        "longest time a message waits in memory before its chunk is written and fsync'd, s "
+        "s",
+        "longest time a message waits in memory before its chunk is written and fsync'd "
         "(steady clock): what a power cut can lose",
-        (0.05, 60.0),
-    ),
-}
+        0.05,
+        60.0,
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+        if len(self.topics) != len(self.types):
+            raise ConfigError(
+                f"topics ({len(self.topics)}) and types ({len(self.types)}) differ in length"
+            )
 
 
 class RecorderNode(Node):
@@ -380,11 +390,9 @@ class RecorderNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("recorder", **kwargs)
-        p = declare_table(self, PARAMETERS)
-        topics, types = list(p["topics"]), list(p["types"])
-        output_dir, prefix = Path(p["output_dir"]), str(p["prefix"])
-        if len(topics) != len(types):
-            raise ValueError(f"topics ({len(topics)}) and types ({len(types)}) differ in length")
+        c = declare_config(self, RecorderConfig)
+        topics, types = list(c.topics), list(c.types)
+        output_dir, prefix = Path(c.output_dir), c.prefix
         # The file name is the one place a wall-clock date belongs: when the recording was made.
         self.path = output_dir / f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}.mcap"
         self._topics = [
@@ -394,9 +402,9 @@ class RecorderNode(Node):
         self._bag: McapBag | None = None
         # Chunks are bounded in wall time, not the node clock: a sim's /clock may stop or race.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._chunk_ns = int(float(p["chunk_duration_s"]) * 1e9)
+        self._chunk_ns = int(c.chunk_duration_s * 1e9)
         self._chunk_opened_ns = 0
-        self.create_timer(float(p["chunk_duration_s"]) / 4, self._maybe_sync, clock=self._steady)
+        self.create_timer(c.chunk_duration_s / 4, self._maybe_sync, clock=self._steady)
         for (resolved, type_name), topic in zip(self._topics, topics, strict=True):
             self.create_subscription(
                 message_class(type_name),

@@ -18,12 +18,13 @@ other callback.
 from __future__ import annotations
 
 import concurrent.futures
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import ParameterType
 
 from hopper_core.cli.realtime import SystemClock
+from hopper_core.config import param
 from hopper_core.drivers.board_link import BoardLinkDriver, LinkSettings, LinkState
 from hopper_core.drivers.worker import HardwareWorker
 from hopper_core.errors import CommandError, HopperError
@@ -31,29 +32,23 @@ from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import BoardState, ErrorCode
 from hopper_msgs.srv import SetBoardOutputs
 from hopper_ros.convert import board_state
-from hopper_ros.hardware_node import HardwareNode
-from hopper_ros.parameters import ParamSpec, declare_config_parameters, declared_config
+from hopper_ros.hardware_node import HardwareNode, HardwareNodeConfig
+from hopper_ros.parameters import declare_config_parameters, declared_config
 from hopper_ros.runner import run
 
-_T = ParameterType
 R = TypeVar("R")
 
-#: The node's own parameters; the link's come from LinkSettings (declared from its fields).
-PARAMETERS: dict[str, ParamSpec] = {
-    "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
-    "step_rate_hz": (100.0, _T.PARAMETER_DOUBLE, "link service rate, Hz", (10.0, 1000.0)),
-    "publish_rate_hz": (20.0, _T.PARAMETER_DOUBLE, "board/state rate, Hz", (0.1, 200.0)),
-    "diagnostics_period_s": (
-        1.0,
-        _T.PARAMETER_DOUBLE,
-        "diagnostics publication period, s",
-        (0.1, 60.0),
-    ),
-    "frame_id": ("board", _T.PARAMETER_STRING, "header.frame_id of board/state", None),
-}
+
+@dataclass(frozen=True)
+class BoardLinkNodeConfig(HardwareNodeConfig):
+    """The node's own parameters; the link's come from LinkSettings (declared from its fields)."""
+
+    step_rate_hz: float = param(100.0, "Hz", "link service rate", 10.0, 1000.0)
+    publish_rate_hz: float = param(20.0, "Hz", "board/state rate", 0.1, 200.0)
+    frame_id: str = param("board", "", "header.frame_id of board/state")
 
 
-class BoardLinkNode(HardwareNode[BoardLinkDriver]):
+class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
     """Lifecycle node owning the hopper-link connection to the board (through its worker)."""
 
     DEVICE = "board link"
@@ -62,7 +57,7 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver]):
         # seq of a SET_OUTPUTS -> the future its service call waits on (worker thread only)
         self._awaiting_ack: dict[int, concurrent.futures.Future[int]] = {}
         self._state_pub: Any = None
-        super().__init__("board_link", PARAMETERS, **kwargs)
+        super().__init__("board_link", BoardLinkNodeConfig, **kwargs)
         declare_config_parameters(self, LinkSettings)
 
     # ----- the hardware node's parts ------------------------------------------------------------
@@ -75,10 +70,10 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver]):
         log = self.get_logger()
         driver = BoardLinkDriver(factory, clock, clock.sleep, settings, log=log.info)
         worker = HardwareWorker(f"{self.get_name()}-link", clock, log=log.warning)
-        worker.every(1.0 / float(self._p("step_rate_hz")), lambda: self._step(driver))
-        worker.every(1.0 / float(self._p("publish_rate_hz")), lambda: self._publish_state(driver))
+        worker.every(1.0 / self.node_config.step_rate_hz, lambda: self._step(driver))
+        worker.every(1.0 / self.node_config.publish_rate_hz, lambda: self._publish_state(driver))
         worker.every(
-            float(self._p("diagnostics_period_s")), lambda: self._publish_diagnostics(driver)
+            self.node_config.diagnostics_period_s, lambda: self._publish_diagnostics(driver)
         )
         self._awaiting_ack = {}
         return driver, worker
@@ -141,7 +136,7 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver]):
             return
         r = driver.reading()
         c = driver.counters
-        msg = board_state(r, self.get_clock().now().to_msg(), str(self._p("frame_id")))
+        msg = board_state(r, self.get_clock().now().to_msg(), self.node_config.frame_id)
         msg.frames_received = c.frames_received & 0xFFFFFFFF
         msg.frames_sent = c.frames_sent & 0xFFFFFFFF
         msg.crc_errors = c.crc_errors & 0xFFFFFFFF

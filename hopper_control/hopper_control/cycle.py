@@ -19,6 +19,7 @@ import math
 import multiprocessing
 import os
 from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +34,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
-from hopper_core.config import param_fields
+from hopper_core.config import check, param, param_fields
 from hopper_core.cycle import (
     CycleConfig,
     CycleController,
@@ -77,7 +78,7 @@ from hopper_msgs.msg import (
 from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight, Steer
 from hopper_ros.convert import board_reading, servo_command, servo_reading, takeoff_report
 from hopper_ros.convert_nav import ODOM_FRAME, odometry_msg, pose_stamped
-from hopper_ros.parameters import ParamSpec, T, declare_config, declare_table
+from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
 #: CycleConfig fields that come from the servo table, not from parameters.
@@ -113,54 +114,53 @@ def ballistic_flight_time_s(result: HopResult) -> float:
     return ballistic(vx, vz, result.gravity_mps2)[2]
 
 
-_D = T.PARAMETER_DOUBLE
-#: The node's own parameters; the cycle's timeouts come from CycleConfig (declared from its
-#: fields) and its servos, ids, poses and limits from the servo table.
-PARAMETERS: dict[str, ParamSpec] = {
-    "servo_table": ("", T.PARAMETER_STRING, "servo table YAML; empty = hopper_core's", None),
-    "control_rate_hz": (50.0, _D, "control loop rate, Hz", (1.0, 1000.0)),
-    "teleop_timeout_s": (
-        0.5,
-        _D,
-        "teleop deadman times out after this, s (steady clock)",
-        (0.05, 10.0),
-    ),
-    "sensor_timeout_s": (
+@dataclass(frozen=True)
+class CycleNodeConfig:
+    """The node's own parameters; the cycle's timeouts come from CycleConfig (declared from its
+    fields) and its servos, ids, poses and limits from the servo table."""
+
+    servo_table: str = param("", "", "servo table YAML; empty = hopper_core's")
+    control_rate_hz: float = param(50.0, "Hz", "control loop rate", 1.0, 1000.0)
+    teleop_timeout_s: float = param(
+        0.5, "s", "teleop deadman times out after this (steady clock)", 0.05, 10.0
+    )
+    sensor_timeout_s: float = param(
         0.4,
-        _D,
-        "board/state or servo/states older than this = offline, s (steady clock)",
-        (0.05, 10.0),
-    ),
-    "startup_grace_s": (
+        "s",
+        "board/state or servo/states older than this = offline (steady clock)",
+        0.05,
+        10.0,
+    )
+    startup_grace_s: float = param(
         30.0,
-        _D,
-        "at start, wait this long for good first samples of every input before FAULT, "
-        "s (steady clock)",
-        (0.1, 3600.0),
-    ),
-    "teleop_skew_s": (
+        "s",
+        "at start, wait this long for good first samples of every input before FAULT "
+        "(steady clock)",
+        0.1,
+        3600.0,
+    )
+    teleop_skew_s: float = param(
         2.0,
-        _D,
-        "teleop stamps further than this from this computer's wall clock are refused, s",
-        (0.01, 3600.0),
-    ),
-    "gravity_mps2": (9.81, _D, "gravity for the takeoff prediction, m/s^2", (0.01, 100.0)),
-    "mu_s": (1.1, _D, "static friction assumed for the prediction", (0.0, 10.0)),
-    "mu_d": (0.7, _D, "dynamic friction assumed for the prediction", (0.0, 10.0)),
-    "params_file": ("", T.PARAMETER_STRING, "mechanism parameter YAML; empty = packaged", None),
-    "state_file": (
+        "s",
+        "teleop stamps further than this from this computer's wall clock are refused",
+        0.01,
+        3600.0,
+    )
+    gravity_mps2: float = param(9.81, "m/s^2", "gravity for the takeoff prediction", 0.01, 100.0)
+    mu_s: float = param(1.1, "", "static friction assumed for the prediction", 0.0, 10.0)
+    mu_d: float = param(0.7, "", "dynamic friction assumed for the prediction", 0.0, 10.0)
+    params_file: str = param("", "", "mechanism parameter YAML; empty = packaged")
+    state_file: str = param(
+        "", "", "where the cycle keeps its durable state (atomic JSON); empty = not kept"
+    )
+    event_log: str = param(
         "",
-        T.PARAMETER_STRING,
-        "where the cycle keeps its durable state (atomic JSON); empty = not kept",
-        None,
-    ),
-    "event_log": (
         "",
-        T.PARAMETER_STRING,
         "append-only fsync'd event log (JSON lines: phases, refusals, faults, hops); empty = none",
-        None,
-    ),
-}
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 class CycleNode(Node):
@@ -169,31 +169,31 @@ class CycleNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("cycle", **kwargs)
 
-        p = declare_table(self, PARAMETERS)
-        self._hopper: HopperParams = load_params(p["params_file"] or None)
-        self._table = load_servo_table(str(p["servo_table"]))
+        p = declare_config(self, CycleNodeConfig)
+        self._hopper: HopperParams = load_params(p.params_file or None)
+        self._table = load_servo_table(str(p.servo_table))
         probe = CycleConfig.from_table(self._table, nut_stroke_m(self._hopper))
         fixed = {k: getattr(probe, k) for k in _TABLE_FIELDS}
         config = declare_config(self, CycleConfig, **fixed)
-        self._control_period_s = 1.0 / float(p["control_rate_hz"])
-        self._gravity = float(p["gravity_mps2"])
-        self._mu_s = float(p["mu_s"])
-        self._mu_d = float(p["mu_d"])
+        self._control_period_s = 1.0 / float(p.control_rate_hz)
+        self._gravity = float(p.gravity_mps2)
+        self._mu_s = float(p.mu_s)
+        self._mu_d = float(p.mu_d)
         self._spring = SpringEnergyCurve(self._hopper)
         self._ctl = CycleController(config)
         self._board: BoardState | None = None
         self._servos: ServoStates | None = None
-        self._teleop = TeleopArbiter(float(p["teleop_timeout_s"]), float(p["teleop_skew_s"]))
+        self._teleop = TeleopArbiter(float(p.teleop_timeout_s), float(p.teleop_skew_s))
         # The operator link's freshness is judged on a steady clock: sim time may run faster
         # than the teleop's wall-clock publishing. Teleop stamps are wall-clock stamps.
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
         # Start-up waits on the steady clock too: sim time stands still until the sim runs.
-        self._startup = StartupGate(float(p["startup_grace_s"]))
+        self._startup = StartupGate(float(p.startup_grace_s))
         self._waiting_text = ""
         self._fault_logged = False
         self._refusals_logged: set[str] = set()
-        self._stale_after_s = float(p["sensor_timeout_s"])
+        self._stale_after_s = float(p.sensor_timeout_s)
         self._board_seen_s = -math.inf
         self._servos_seen_s = -math.inf
         # Freshness is judged on the steady clock: a dead /clock must not freeze the judgement.
@@ -201,7 +201,7 @@ class CycleNode(Node):
         self._servos_seen_steady = -math.inf
         self._last_tick_node_ns = -1
         self._last_tick_steady_s = -math.inf
-        self._state_file = os.path.expanduser(str(p["state_file"]))
+        self._state_file = os.path.expanduser(str(p.state_file))
         self._record: CycleRecord | None = None
         self._saved_key: tuple[Any, ...] = ()
         if self._state_file:
@@ -213,9 +213,9 @@ class CycleNode(Node):
         self._dropped: dict[str, int] = {}
         self._last_drop = ""
         self._events: EventLog | None = None
-        if str(p["event_log"]):
+        if str(p.event_log):
             try:
-                self._events = EventLog(Path(os.path.expanduser(str(p["event_log"]))))
+                self._events = EventLog(Path(os.path.expanduser(str(p.event_log))))
             except OSError as e:
                 self.get_logger().error(f"event log not opened: {e}")
         self._energy_ok = True

@@ -12,44 +12,47 @@ stream alive, is counted, and ``error_after_samples`` of them in a row is an ERR
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from hopper_core.config import check, param
 from hopper_core.errors import HopperError
 from hopper_core.health import HealthReport, StreamHealth
 from hopper_core.robot import load_servo_table
 from hopper_core.robot.plausibility import Verdict, check_board, check_servo_readings
 from hopper_msgs.msg import BoardState, ServoStates
 from hopper_ros.convert import board_reading, servo_reading
-from hopper_ros.parameters import ParamSpec, T, declare_table
+from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
-PARAMETERS: dict[str, ParamSpec] = {
-    "servo_rate_hz": (50.0, T.PARAMETER_DOUBLE, "expected rate of servo/states, Hz", (0.1, 1000.0)),
-    "board_rate_hz": (20.0, T.PARAMETER_DOUBLE, "expected rate of board/state, Hz", (0.1, 1000.0)),
-    "stale_after_s": (
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """The monitor's parameters."""
+
+    servo_rate_hz: float = param(50.0, "Hz", "expected rate of servo/states", 0.1, 1000.0)
+    board_rate_hz: float = param(20.0, "Hz", "expected rate of board/state", 0.1, 1000.0)
+    stale_after_s: float = param(
         0.5,
-        T.PARAMETER_DOUBLE,
-        "a stream is STALE after this long without a plausible message, s (steady clock)",
-        (0.01, 60.0),
-    ),
-    "diagnostics_period_s": (
-        1.0,
-        T.PARAMETER_DOUBLE,
-        "period of the diagnostics, s (steady clock)",
-        (0.05, 60.0),
-    ),
-    "error_after_samples": (
-        10,
-        T.PARAMETER_INTEGER,
-        "implausible messages in a row that make a stream ERROR",
-        (1, 100000),
-    ),
-    "servo_table": ("", T.PARAMETER_STRING, "servo table YAML; empty = hopper_core's", None),
-}
+        "s",
+        "a stream is STALE after this long without a plausible message (steady clock)",
+        0.01,
+        60.0,
+    )
+    diagnostics_period_s: float = param(
+        1.0, "s", "period of the diagnostics (steady clock)", 0.05, 60.0
+    )
+    error_after_samples: int = param(
+        10, "", "implausible messages in a row that make a stream ERROR", 1, 100000
+    )
+    servo_table: str = param("", "", "servo table YAML; empty = hopper_core's")
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 class MonitorNode(Node):
@@ -57,18 +60,17 @@ class MonitorNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("monitor", **kwargs)
-        p = declare_table(self, PARAMETERS)
-        self._table = load_servo_table(str(p["servo_table"]))
-        stale_after, period = float(p["stale_after_s"]), float(p["diagnostics_period_s"])
-        error_after = int(p["error_after_samples"])
+        c = declare_config(self, MonitorConfig)
+        self._table = load_servo_table(c.servo_table)
         self._streams = {
             "servo/states": StreamHealth(
-                float(p["servo_rate_hz"]), stale_after, error_after=error_after
+                c.servo_rate_hz, c.stale_after_s, error_after=c.error_after_samples
             ),
             "board/state": StreamHealth(
-                float(p["board_rate_hz"]), stale_after, error_after=error_after
+                c.board_rate_hz, c.stale_after_s, error_after=c.error_after_samples
             ),
         }
+        period = c.diagnostics_period_s
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_subscription(ServoStates, "servo/states", self._on_servo_states, 10)
         self.create_subscription(BoardState, "board/state", self._on_board_state, 10)

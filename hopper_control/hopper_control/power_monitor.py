@@ -12,12 +12,14 @@ the budget refuses a hop) until a plausible report arrives.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
+from hopper_core.config import check, param
 from hopper_core.errors import HopperError
 from hopper_core.params import load_params
 from hopper_core.power import (
@@ -30,36 +32,25 @@ from hopper_core.power import (
 from hopper_core.power.spring import SpringEnergyCurve
 from hopper_msgs.msg import BoardState, EnergyBudget, SolarState
 from hopper_ros.convert import board_reading
-from hopper_ros.parameters import ParamSpec, T, declare_table
+from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
-_D = T.PARAMETER_DOUBLE
-PARAMETERS: dict[str, ParamSpec] = {
-    "battery.cells": (2, T.PARAMETER_INTEGER, "LiPo cells in series", (1, 12)),
-    "battery.capacity_ah": (1.0, _D, "rated capacity, Ah", (0.01, 100.0)),
-    "battery.internal_resistance_ohm": (0.06, _D, "pack resistance, ohm", (0.0, 5.0)),
-    "solar.area_m2": (0.018, _D, "panel area, m^2", (1e-4, 10.0)),
-    "solar.efficiency": (0.20, _D, "cell efficiency at the maximum power point, 0..1", (0.01, 1.0)),
-    "budget.spring_energy_full_j": (
-        0.0,
-        _D,
-        "spring energy at full charge, J; 0 = from the mechanism model (params_file)",
-        (0.0, 1e3),
-    ),
-    "budget.charge_efficiency": (0.25, _D, "battery-to-spring efficiency, 0..1", (0.01, 1.0)),
-    "budget.charge_time_s": (60.0, _D, "charge time at full charge, s", (0.0, 3600.0)),
-    "budget.electronics_power_w": (0.8, _D, "electronics load while charging, W", (0.0, 100.0)),
-    "budget.reserve_fraction": (0.2, _D, "state of charge kept in reserve, 0..1", (0.0, 0.99)),
-    "charge_level": (1.0, _D, "charge level the budget is for, 0..1", (0.0, 1.0)),
-    "publish_rate_hz": (1.0, _D, "rate of power/* and diagnostics, Hz", (0.01, 100.0)),
-    "error_after_samples": (
-        10,
-        T.PARAMETER_INTEGER,
-        "implausible board reports in a row that make the diagnostic an ERROR",
-        (1, 100000),
-    ),
-    "params_file": ("", T.PARAMETER_STRING, "mechanism parameter YAML; empty = packaged", None),
-}
+
+@dataclass(frozen=True)
+class PowerMonitorConfig:
+    """The node's own parameters; the battery's, the panel's and the budget's come from
+    BatteryParams, SolarParams and BudgetParams (declared from their fields under ``battery.``,
+    ``solar.`` and ``budget.``)."""
+
+    charge_level: float = param(1.0, "", "charge level the budget is for", 0.0, 1.0)
+    publish_rate_hz: float = param(1.0, "Hz", "rate of power/* and diagnostics", 0.01, 100.0)
+    error_after_samples: int = param(
+        10, "", "implausible board reports in a row that make the diagnostic an ERROR", 1, 100000
+    )
+    params_file: str = param("", "", "mechanism parameter YAML; empty = packaged")
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 class PowerMonitorNode(Node):
@@ -68,27 +59,17 @@ class PowerMonitorNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("power_monitor", **kwargs)
 
-        p = declare_table(self, PARAMETERS)
-        battery = BatteryParams(
-            cells=p["battery.cells"],
-            capacity_ah=p["battery.capacity_ah"],
-            internal_resistance_ohm=p["battery.internal_resistance_ohm"],
+        config = declare_config(self, PowerMonitorConfig)
+        battery = declare_config(self, BatteryParams, "battery.")
+        solar = declare_config(self, SolarParams, "solar.")
+        budget = declare_config(self, BudgetParams, "budget.")
+        self._budget = budget.resolved(
+            SpringEnergyCurve(load_params(config.params_file or None)).full_j
         )
-        solar = SolarParams(area_m2=p["solar.area_m2"], efficiency=p["solar.efficiency"])
-        spring_full = float(p["budget.spring_energy_full_j"])
-        if spring_full == 0.0:
-            spring_full = SpringEnergyCurve(load_params(p["params_file"] or None)).full_j
-        self._budget = BudgetParams(
-            spring_energy_full_j=spring_full,
-            charge_efficiency=p["budget.charge_efficiency"],
-            charge_time_s=p["budget.charge_time_s"],
-            electronics_power_w=p["budget.electronics_power_w"],
-            reserve_fraction=p["budget.reserve_fraction"],
-        )
-        self._charge_level = float(p["charge_level"])
-        rate = float(p["publish_rate_hz"])
+        self._charge_level = config.charge_level
+        rate = config.publish_rate_hz
         self._battery_params = battery
-        self._estimator = PowerEstimator(battery, solar, int(p["error_after_samples"]))
+        self._estimator = PowerEstimator(battery, solar, config.error_after_samples)
 
         self.create_subscription(BoardState, "board/state", self._on_board_state, 10)
         self._battery_pub = self.create_publisher(BatteryState, "power/battery", 10)

@@ -22,15 +22,14 @@ from __future__ import annotations
 
 import concurrent.futures
 import math
+from dataclasses import dataclass
 from typing import Any, TypeVar
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    ParameterType,
-)
 
 from hopper_core.cli.realtime import SystemClock
+from hopper_core.config import param
 from hopper_core.drivers.servo_bus import ServoBusDriver
 from hopper_core.drivers.servo_config import BusSettings
 from hopper_core.drivers.worker import HardwareWorker
@@ -41,53 +40,31 @@ from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import ErrorCode, ServoCommands, ServoState, ServoStates
 from hopper_msgs.srv import ClearServoErrors, SetServoTorque
 from hopper_ros.convert import servo_state, setpoint
-from hopper_ros.hardware_node import HardwareNode
-from hopper_ros.parameters import ParamSpec, declare_config_parameters, declared_config
+from hopper_ros.hardware_node import HardwareNode, HardwareNodeConfig
+from hopper_ros.parameters import declare_config_parameters, declared_config
 from hopper_ros.runner import run
 
-_T = ParameterType
 R = TypeVar("R")
 
 
-# name: (default, type, description with units, range (lo, hi) or None)
-#: The node's own parameters; the bus's come from BusSettings (declared from its fields).
-PARAMETERS: dict[str, ParamSpec] = {
-    "autostart": (True, _T.PARAMETER_BOOL, "configure and activate at start", None),
-    "servo_table": (
-        "",
-        _T.PARAMETER_STRING,
-        "servo table YAML (servos.yaml); '' = hopper_core's",
-        None,
-    ),
-    "poll_rate_hz": (
-        50.0,
-        _T.PARAMETER_DOUBLE,
-        "fast poll (position, speed, load) and publish rate, Hz",
-        (1.0, 500.0),
-    ),
-    "low_latency": (
-        True,
-        _T.PARAMETER_BOOL,
-        "ask the OS for low-latency mode and the FTDI latency timer at 1 ms on open",
-        None,
-    ),
-    "diagnostics_period_s": (
-        1.0,
-        _T.PARAMETER_DOUBLE,
-        "diagnostics publication period, s",
-        (0.1, 60.0),
-    ),
-    "frame_id": ("servo_bus", _T.PARAMETER_STRING, "header.frame_id of servo/states", None),
-    "service_timeout_s": (
-        1.0,
-        _T.PARAMETER_DOUBLE,
-        "longest wait of a service for the hardware thread's answer, s",
-        (0.01, 30.0),
-    ),
-}
+@dataclass(frozen=True)
+class ServoDriverNodeConfig(HardwareNodeConfig):
+    """The node's own parameters; the bus's come from BusSettings (declared from its fields)."""
+
+    servo_table: str = param("", "", "servo table YAML (servos.yaml); '' = hopper_core's")
+    poll_rate_hz: float = param(
+        50.0, "Hz", "fast poll (position, speed, load) and publish rate", 1.0, 500.0
+    )
+    low_latency: bool = param(
+        True, "", "ask the OS for low-latency mode and the FTDI latency timer at 1 ms on open"
+    )
+    frame_id: str = param("servo_bus", "", "header.frame_id of servo/states")
+    service_timeout_s: float = param(
+        1.0, "s", "longest wait of a service for the hardware thread's answer", 0.01, 30.0
+    )
 
 
-class ServoDriverNode(HardwareNode[ServoBusDriver]):
+class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
     """Lifecycle node owning one CDS5500 bus (through its hardware worker thread)."""
 
     DEVICE = "servo bus"
@@ -95,17 +72,17 @@ class ServoDriverNode(HardwareNode[ServoBusDriver]):
     def __init__(self, **kwargs: Any) -> None:
         self.last_refusal = ""
         self._states_pub: Any = None
-        super().__init__("servo_driver", PARAMETERS, **kwargs)
+        super().__init__("servo_driver", ServoDriverNodeConfig, **kwargs)
         declare_config_parameters(self, BusSettings)
 
     # ----- the hardware node's parts ------------------------------------------------------------
     def build(self, clock: SystemClock) -> tuple[ServoBusDriver, HardwareWorker]:
-        calibrations = list(load_servo_table(self._p("servo_table")).servos)
+        calibrations = list(load_servo_table(self.node_config.servo_table).servos)
         settings = declared_config(
-            self, BusSettings, poll_period_s=1.0 / float(self._p("poll_rate_hz"))
+            self, BusSettings, poll_period_s=1.0 / self.node_config.poll_rate_hz
         )
 
-        low_latency = bool(self._p("low_latency"))
+        low_latency = self.node_config.low_latency
 
         def factory() -> SerialTransport:
             # a new transport on the configured path each (re)connect: a replug behind the
@@ -122,9 +99,9 @@ class ServoDriverNode(HardwareNode[ServoBusDriver]):
         log = self.get_logger()
         driver = ServoBusDriver(factory, clock, clock.sleep, settings, calibrations, log=log.info)
         worker = HardwareWorker(f"{self.get_name()}-bus", clock, log=log.warning)
-        worker.every(1.0 / float(self._p("poll_rate_hz")), lambda: self._poll(driver))
+        worker.every(1.0 / self.node_config.poll_rate_hz, lambda: self._poll(driver))
         worker.every(
-            float(self._p("diagnostics_period_s")), lambda: self._publish_diagnostics(driver)
+            self.node_config.diagnostics_period_s, lambda: self._publish_diagnostics(driver)
         )
         return driver, worker
 
@@ -202,7 +179,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver]):
             return
         msg = ServoStates()
         msg.header.stamp = self.get_clock().now().to_msg()
-        msg.header.frame_id = str(self._p("frame_id"))
+        msg.header.frame_id = self.node_config.frame_id
         msg.servos = [self._state_msg(r) for r in driver.states]
         pub.publish(msg)
 
@@ -252,7 +229,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver]):
             return ErrorCode.HARDWARE_FAULT, "servo_driver is not active"
         try:
             await self.wait_for(
-                worker.submit(lambda: call(driver)), float(self._p("service_timeout_s"))
+                worker.submit(lambda: call(driver)), self.node_config.service_timeout_s
             )
         except CommandError as e:
             return ErrorCode.INVALID_ARGUMENT, str(e)

@@ -24,6 +24,7 @@ import sys
 import termios
 import threading
 import tty
+from dataclasses import dataclass
 from types import FrameType
 from typing import Any
 
@@ -39,33 +40,34 @@ from rich.table import Table
 from rich.text import Text
 from sensor_msgs.msg import BatteryState
 
+from hopper_core.config import check, param
 from hopper_core.teleop import TeleopOutput, TeleopState
 from hopper_core.teleop.keys import HELP
 from hopper_core.teleop.view import BAD, WARN, HopPrediction, RobotView, screen_rows
 from hopper_msgs.msg import HopperState, SolarState, TakeoffReport, TeleopCommand
-from hopper_ros.parameters import ParamSpec, T, declare_table
+from hopper_ros.parameters import declare_config
 
-PARAMETERS: dict[str, ParamSpec] = {
-    "rate_hz": (10.0, T.PARAMETER_DOUBLE, "command rate, Hz", (1.0, 100.0)),
-    "deadman_hold_s": (
-        0.6,
-        T.PARAMETER_DOUBLE,
-        "deadman stays alive this long per press, s",
-        (0.05, 5.0),
-    ),
-    "source_id": (
-        "",
-        T.PARAMETER_STRING,
-        "publisher id sent as header.frame_id; empty = teleop-<host>-<pid>",
-        None,
-    ),
-    "link_stale_s": (
+
+@dataclass(frozen=True)
+class TeleopConfig:
+    """The teleop node's parameters."""
+
+    rate_hz: float = param(10.0, "Hz", "command rate", 1.0, 100.0)
+    deadman_hold_s: float = param(0.6, "s", "deadman stays alive this long per press", 0.05, 5.0)
+    source_id: str = param(
+        "", "", "publisher id sent as header.frame_id; empty = teleop-<host>-<pid>"
+    )
+    link_stale_s: float = param(
         1.0,
-        T.PARAMETER_DOUBLE,
-        "the link is shown stale after this long without hopper/state, s (steady clock)",
-        (0.1, 60.0),
-    ),
-}
+        "s",
+        "the link is shown stale after this long without hopper/state (steady clock)",
+        0.1,
+        60.0,
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
+
 
 _SOURCES = {
     TakeoffReport.SOURCE_PREDICTED: "predicted",
@@ -78,11 +80,11 @@ class TeleopNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("teleop", **kwargs)
-        p = declare_table(self, PARAMETERS)
-        rate, hold = float(p["rate_hz"]), float(p["deadman_hold_s"])
-        self.source_id = str(p["source_id"]) or f"teleop-{socket.gethostname()}-{os.getpid()}"
-        self._state = TeleopState(hold_s=hold)
-        self.view = RobotView(stale_after_s=float(p["link_stale_s"]))
+        c = declare_config(self, TeleopConfig)
+        rate = c.rate_hz
+        self.source_id = c.source_id or f"teleop-{socket.gethostname()}-{os.getpid()}"
+        self._state = TeleopState(hold_s=c.deadman_hold_s)
+        self.view = RobotView(stale_after_s=c.link_stale_s)
         self.note = ""  # what the last key did, for the screen
         self._lock = threading.Lock()
         # Keys, the deadman and the link are timed on a steady clock; stamps are wall time

@@ -20,7 +20,11 @@ time while the executor keeps serving every callback in wall time. The world the
 exactly the released state; the wall time the takeoff took is not made up afterwards. While the
 robot is locked with the screw at rest the node computes that takeoff ahead, on the same thread
 (a jump depends only on :attr:`~hopper_core.world.hopper.JumpRequest.model_inputs`), so a
-release usually finds its result waiting and sim time does not stop at all.
+release usually finds its result waiting and sim time does not stop at all. While sim time
+stands still (a takeoff being computed, the clock held for a paced node) the last frame's
+``servo/states`` and ``board/state`` go out again every ``HOLD_HEARTBEAT_S`` of wall time: the
+world is paused but its sensors still answer, so the cycle (which judges freshness on a steady
+clock) does not take a slow takeoff for a dead board, and a dead simulator still looks dead.
 
 Pacing (``pace_topic``, the cycle's ``hopper/state`` in the sim profile). At 20x and more a
 few milliseconds of wall-time lag in an onboard node are a second of robot time, so timeouts
@@ -40,6 +44,7 @@ import math
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -47,6 +52,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from hopper_core.config import check, param
 from hopper_core.dynamics import HopResult
 from hopper_core.errors import CommandError, ConfigError, HopperError
 from hopper_core.params import HopperParams, load_params
@@ -55,62 +61,68 @@ from hopper_core.world import HopperWorld, JumpRequest, StandInServos, WorldPara
 from hopper_core.world.hopper import END_STOP_TOLERANCE
 from hopper_msgs.msg import BoardState, HopperState, ServoCommands, ServoStates, TakeoffReport
 from hopper_ros.convert import board_state, servo_state, setpoint, takeoff_report, time_msg
-from hopper_ros.parameters import ParamSpec, T, declare_config, declare_table
+from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
-_D = T.PARAMETER_DOUBLE
-#: The node's own parameters; the world's come from WorldParams (declared from its fields).
 #: Frames the timer may run in one callback to catch up with the wall clock; a sim further
 #: behind than this drops the backlog (its achieved factor says so) instead of bursting.
 MAX_CATCH_UP_FRAMES = 3
+#: While sim time stands still (a takeoff being computed, the clock held for a paced node) the
+#: last frame's servo/states and board/state are sent again at this wall-time period: the world
+#: is paused, its sensors still answer, so a supervisor that judges freshness on a steady clock
+#: sees a live robot, and a dead simulator (no messages at all) as dead.
+HOLD_HEARTBEAT_S = 0.1
 Predict = Callable[[HopperParams, float, float, float, float], HopResult]
-PARAMETERS: dict[str, ParamSpec] = {
-    "servo_table": ("", T.PARAMETER_STRING, "servo table YAML; empty = hopper_core's", None),
-    "physics_rate_hz": (1000.0, _D, "world step rate, Hz", (1.0, 1e5)),
-    "servo_rate_hz": (50.0, _D, "servo/states rate, Hz (sim time)", (0.1, 1000.0)),
-    "board_rate_hz": (20.0, _D, "board/state rate, Hz (sim time)", (0.1, 1000.0)),
-    "time_scale": (1.0, _D, "simulated seconds per wall second", (0.01, 100.0)),
-    "clock_rate_hz": (
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """The node's own parameters; the world's come from WorldParams (declared from its fields)."""
+
+    servo_table: str = param("", "", "servo table YAML; empty = hopper_core's")
+    physics_rate_hz: float = param(1000.0, "Hz", "world step rate", 1.0, 1e5)
+    servo_rate_hz: float = param(50.0, "Hz", "servo/states rate (sim time)", 0.1, 1000.0)
+    board_rate_hz: float = param(20.0, "Hz", "board/state rate (sim time)", 0.1, 1000.0)
+    time_scale: float = param(1.0, "", "simulated seconds per wall second", 0.01, 100.0)
+    clock_rate_hz: float = param(
         100.0,
-        _D,
-        "highest rate of /clock (and of servo/states), Hz of wall time; each /clock advances "
+        "Hz",
+        "highest rate of /clock (and of servo/states) in wall time; each /clock advances "
         "whole servo periods",
-        (1.0, 10000.0),
-    ),
-    "duration_s": (
-        0.0,
-        _D,
-        "stop after this much simulated time, s; 0 = run until stopped",
-        (0.0, 1e7),
-    ),
-    "params_file": ("", T.PARAMETER_STRING, "mechanism parameter YAML; empty = packaged", None),
-    "pace_topic": (
+        1.0,
+        10000.0,
+    )
+    duration_s: float = param(
+        0.0, "s", "stop after this much simulated time; 0 = run until stopped", 0.0, 1e7
+    )
+    params_file: str = param("", "", "mechanism parameter YAML; empty = packaged")
+    pace_topic: str = param(
         "",
-        T.PARAMETER_STRING,
+        "",
         "a hopper/state topic whose stamps the clock may not run ahead of (the cycle's); "
         "empty = free-running",
-        None,
-    ),
-    "pace_lead_s": (
-        0.2,
-        _D,
-        "sim time the clock may run ahead of the paced node's last stamp, s",
-        (0.0, 60.0),
-    ),
-    "pace_event_wait_s": (
+    )
+    pace_lead_s: float = param(
+        0.2, "s", "sim time the clock may run ahead of the paced node's last stamp", 0.0, 60.0
+    )
+    pace_event_wait_s: float = param(
         0.05,
-        _D,
+        "s",
         "after an input changes, wall seconds the clock waits for the paced node to stamp "
-        "that instant (it has seen the change) before going on, s",
-        (0.0, 10.0),
-    ),
-    "pace_timeout_s": (
+        "that instant (it has seen the change) before going on",
+        0.0,
+        10.0,
+    )
+    pace_timeout_s: float = param(
         30.0,
-        _D,
-        "wall seconds without a paced message after which the clock runs free, s",
-        (0.1, 3600.0),
-    ),
-}
+        "s",
+        "wall seconds without a paced message after which the clock runs free",
+        0.1,
+        3600.0,
+    )
+
+    def __post_init__(self) -> None:
+        check(self)
 
 
 class SimNode(Node):
@@ -120,16 +132,16 @@ class SimNode(Node):
         """``predict`` replaces the takeoff model (tests); ``kwargs`` go to rclpy's Node."""
         super().__init__("sim_node", **kwargs)
 
-        p = declare_table(self, PARAMETERS)
+        p = declare_config(self, SimNodeConfig)
         world_params = declare_config(self, WorldParams)
-        self._physics_rate_hz = float(p["physics_rate_hz"])
-        self._servo_rate_hz = float(p["servo_rate_hz"])
-        self._board_rate_hz = float(p["board_rate_hz"])
-        self._time_scale = float(p["time_scale"])
-        self._duration_s = float(p["duration_s"])
-        clock_rate_hz = float(p["clock_rate_hz"])
-        params_file = str(p["params_file"])
-        self._table = load_servo_table(str(p["servo_table"]))
+        self._physics_rate_hz = float(p.physics_rate_hz)
+        self._servo_rate_hz = float(p.servo_rate_hz)
+        self._board_rate_hz = float(p.board_rate_hz)
+        self._time_scale = float(p.time_scale)
+        self._duration_s = float(p.duration_s)
+        clock_rate_hz = float(p.clock_rate_hz)
+        params_file = str(p.params_file)
+        self._table = load_servo_table(str(p.servo_table))
         substeps = self._physics_rate_hz / self._servo_rate_hz
         if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
             raise ConfigError(
@@ -167,6 +179,10 @@ class SimNode(Node):
         # The takeoff runs here, off the executor; one jump at a time.
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-takeoff")
         self._jump: Future[HopResult] | None = None
+        self._last_states: ServoStates | None = None
+        self._last_board: BoardState | None = None
+        self._published_wall_s = -math.inf
+        self._heartbeats = 0
         # The takeoff computed ahead while armed, by its model inputs.
         self._ahead: tuple[tuple[float, float, float, float], Future[HopResult]] | None = None
         self._jumps_ahead = 0  # releases whose takeoff was computed ahead
@@ -179,18 +195,18 @@ class SimNode(Node):
         self._ended_wall_s: float | None = None
         # At least a frame (a shorter lead would wait for the paced node every frame); the
         # input changes, the states that must not be missed, are held for separately.
-        self._pace_lead_s = max(float(p["pace_lead_s"]), self.frame_s)
-        self._pace_event_wait_s = float(p["pace_event_wait_s"])
+        self._pace_lead_s = max(float(p.pace_lead_s), self.frame_s)
+        self._pace_event_wait_s = float(p.pace_event_wait_s)
         self._barrier_s = -math.inf  # the last input change, sim time
         self._barrier_wall_s = 0.0
-        self._pace_timeout_s = float(p["pace_timeout_s"])
-        self._paced = bool(p["pace_topic"])
+        self._pace_timeout_s = float(p.pace_timeout_s)
+        self._paced = bool(p.pace_topic)
         self._pace_stamp_s = -math.inf  # the paced node's last stamp, sim time
         self._pace_seen_wall_s = time.monotonic()  # start-up counts as a wait for it
         self._pace_waited_s = 0.0  # wall time the clock stood waiting for the paced node
         self._pace_blocked_since: float | None = None
         if self._paced:
-            self.create_subscription(HopperState, str(p["pace_topic"]), self._on_pace, 10)
+            self.create_subscription(HopperState, str(p.pace_topic), self._on_pace, 10)
 
         # Reliable: matches both rclpy's best-effort time source and reliable tools.
         self._clock_pub = self.create_publisher(Clock, "/clock", 10)
@@ -298,6 +314,7 @@ class SimNode(Node):
         if self._pace_holds(now_wall):
             if self._pace_blocked_since is None:
                 self._pace_blocked_since = now_wall
+            self._heartbeat(now_wall)
             return
         if self._pace_blocked_since is not None:
             # The paced node caught up: the wait is not made up, pacing restarts from here.
@@ -310,6 +327,7 @@ class SimNode(Node):
             self._anchor_steps = self._steps
         if self._jump is not None:
             if not self._jump.done():
+                self._heartbeat(now_wall)
                 return  # sim time waits for the takeoff; the executor does not
             self._land_takeoff(self._jump)
             self._jump = None
@@ -402,6 +420,22 @@ class SimNode(Node):
             )
         )
 
+    def _heartbeat(self, now_wall: float) -> None:
+        """Sim time stands still: send the last frame's inputs again (see HOLD_HEARTBEAT_S)."""
+        if now_wall - self._published_wall_s < HOLD_HEARTBEAT_S:
+            return
+        self._published_wall_s = now_wall
+        if self._last_states is not None:
+            self._servo_pub.publish(self._last_states)
+        if self._last_board is not None:
+            self._board_pub.publish(self._last_board)
+        self._heartbeats += 1
+
+    @property
+    def heartbeats(self) -> int:
+        """How often the last frame's inputs were sent again while sim time stood still."""
+        return self._heartbeats
+
     def _publish_frame(self) -> None:
         """Inputs first, then /clock: a node whose clock reaches a frame has its inputs."""
         now = self._world.time_s
@@ -411,6 +445,8 @@ class SimNode(Node):
         states.header.frame_id = "servo_bus"
         states.servos = [servo_state(r, stamp) for r in self._servos.readings(now)]
         self._servo_pub.publish(states)
+        self._last_states = states
+        self._published_wall_s = time.monotonic()
         inputs = self._world.digital_inputs()
         if now + 1e-9 >= self._next_board_s or inputs != self._inputs:
             if inputs != self._inputs:
@@ -419,7 +455,8 @@ class SimNode(Node):
             reading = self._world.board()
             reading.protocol_version, reading.firmware_version = 1, "sim"
             reading.round_trip_time = 0.0
-            self._board_pub.publish(board_state(reading, stamp))
+            self._last_board = board_state(reading, stamp)
+            self._board_pub.publish(self._last_board)
             self._publish_ground_truth(stamp)
             period = 1.0 / self._board_rate_hz
             # On its grid; a frame longer than the board period publishes once per frame.

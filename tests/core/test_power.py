@@ -24,6 +24,9 @@ from hopper_core.power import (
 )
 from hopper_core.power.battery import soc_from_ocv
 
+#: The budget with a resolved spring energy (the node resolves 0 from the mechanism model).
+BUDGET = BudgetParams(spring_energy_full_j=9.0)
+
 # No wall-clock deadline per example: the tests hold on a saturated machine.
 NO_DEADLINE = settings(deadline=None)
 
@@ -106,7 +109,7 @@ def test_budget_allows_a_hop_when_energy_is_there() -> None:
 
 
 def test_budget_waits_for_the_sun_at_reserve() -> None:
-    p = BudgetParams()
+    p = BUDGET
     b = energy_budget(
         p,
         charge_level=1.0,
@@ -130,7 +133,7 @@ def test_budget_waits_for_the_sun_at_reserve() -> None:
 
 def test_budget_with_unknown_soc_refuses() -> None:
     b = energy_budget(
-        BudgetParams(),
+        BUDGET,
         charge_level=0.5,
         soc=math.nan,
         battery_energy_full_j=1.0,
@@ -140,8 +143,23 @@ def test_budget_with_unknown_soc_refuses() -> None:
     assert not b.hop_allowed and "unknown" in b.reason
 
 
+def test_an_unresolved_spring_energy_is_refused_not_taken_as_zero() -> None:
+    unresolved = BudgetParams()
+    with pytest.raises(ConfigError, match="resolve it first"):
+        energy_budget(
+            unresolved,
+            charge_level=0.5,
+            soc=0.8,
+            battery_energy_full_j=1e4,
+            solar_power_w=0.0,
+            load_power_w=0.0,
+        )
+    assert unresolved.resolved(7.5).spring_energy_full_j == 7.5
+    assert BUDGET.resolved(7.5) is BUDGET  # a configured energy wins over the model's
+
+
 def test_lower_charge_costs_less() -> None:
-    p = BudgetParams()
+    p = BUDGET
     full = energy_budget(
         p, charge_level=1.0, soc=0.8, battery_energy_full_j=1e4, solar_power_w=0.0, load_power_w=0.0
     )
@@ -156,7 +174,7 @@ def test_lower_charge_costs_less() -> None:
 )
 def test_bad_budget_params_are_refused(kwargs: dict[str, float]) -> None:
     with pytest.raises(ConfigError):
-        BudgetParams(**kwargs)
+        BudgetParams(spring_energy_full_j=9.0, **kwargs)
 
 
 # ----- distrust of the boundary: the integrators cannot be poisoned --------------------------

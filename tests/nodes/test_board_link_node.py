@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hopper_control.board_link import PARAMETERS, BoardLinkNode
+from hopper_control.board_link import BoardLinkNode, BoardLinkNodeConfig
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.config import param_fields
 from hopper_core.devices import board as bd
@@ -139,8 +139,8 @@ def test_yaml_keys_are_declared_parameters() -> None:
     doc = yaml.safe_load((CONFIG / "board_link.yaml").read_text())
     assert list(doc) == ["/**/board_link"]
     params = doc["/**/board_link"]["ros__parameters"]
-    # Every parameter once: the node's own table and the link settings' fields, no overlap.
-    declared = {k: v[0] for k, v in PARAMETERS.items()}
+    # Every parameter once: the node's own config and the link settings' fields, no overlap.
+    declared = {pf.name: pf.default for pf in param_fields(BoardLinkNodeConfig)}
     link = {pf.name: pf.default for pf in param_fields(LinkSettings)}
     assert not set(declared) & set(link)
     declared.update(link)

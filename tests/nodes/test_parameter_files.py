@@ -21,6 +21,7 @@ from hopper_bringup.profile import (
     load_parameter_file,
     node_name_of,
 )
+from hopper_ros.parameters import declared_from
 
 CONFIG = Path(__file__).resolve().parents[2] / "hopper_bringup" / "config"
 # Keys a node does not declare but rclpy does for every node.
@@ -79,5 +80,30 @@ def test_yaml_keys_are_declared_parameters(
                 assert list(got) == value, f"{key}: {got!r} != {value!r}"
             else:
                 assert got == value, f"{key}: {got!r} != {value!r}"
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("node_name", sorted(NODE_CLASSES))
+def test_every_parameter_is_declared_from_a_config_field(
+    ros_context: Context, node_name: str
+) -> None:
+    """No node declares a parameter by hand: each comes from a ``param`` field of a config
+    dataclass (its unit, range and text written once), and no two fields share a name."""
+    cls = node_class(node_name)
+    overrides = [Parameter(k, value=v) for k, v in SAFE_OVERRIDES.items()]
+    node = cls(context=ros_context, parameter_overrides=overrides)
+    try:
+        origin = declared_from(node)
+        names = {name for name in node._parameters if name not in BUILTIN}
+        by_hand = sorted(names - set(origin))
+        assert not by_hand, f"{node_name} declares {by_hand} outside a config dataclass"
+        for name, field_name in origin.items():
+            d = node.describe_parameter(name)
+            assert d.description, f"{node_name}.{name} ({field_name}) has no description"
+            if d.type in (Parameter.Type.DOUBLE.value, Parameter.Type.INTEGER.value):
+                ranged = bool(d.floating_point_range or d.integer_range)
+                unbounded = ("[" not in d.description) and not ranged
+                assert ranged or unbounded, f"{name}: a range in the text but not the descriptor"
     finally:
         node.destroy_node()

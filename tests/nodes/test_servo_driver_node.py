@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hopper_control.servo_driver import PARAMETERS, ServoDriverNode
+from hopper_control.servo_driver import ServoDriverNode, ServoDriverNodeConfig
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.config import param_fields
 from hopper_core.devices.pty_server import PtyServer
@@ -204,8 +204,8 @@ def test_yaml_keys_are_declared_parameters() -> None:
     doc = yaml.safe_load((CONFIG / "servo_driver.yaml").read_text())
     assert list(doc) == ["/**/servo_driver"]
     params = doc["/**/servo_driver"]["ros__parameters"]
-    # Every parameter once: the node's own table and the bus settings' fields, no overlap.
-    declared = {**{k: v[0] for k, v in PARAMETERS.items()}}
+    # Every parameter once: the node's own config and the bus settings' fields, no overlap.
+    declared = {pf.name: pf.default for pf in param_fields(ServoDriverNodeConfig)}
     bus = {pf.name: pf.default for pf in param_fields(BusSettings)}
     assert not set(declared) & set(bus)
     declared.update(bus)

@@ -135,8 +135,10 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     clocks: list[Clock] = []
     takeoffs: list[TakeoffReport] = []
     ticks: list[int] = []
+    boards: list[BoardState] = []
     probe.create_subscription(Clock, "/clock", clocks.append, 100)
     probe.create_subscription(TakeoffReport, "hopper/takeoff", takeoffs.append, 10)
+    probe.create_subscription(BoardState, "board/state", boards.append, 100)
     probe.create_timer(0.01, lambda: ticks.append(1))  # wall time: the executor's heartbeat
     pub = probe.create_publisher(ServoCommands, "servo/commands", 10)
     executor.add_node(sim)
@@ -160,6 +162,15 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     assert len(clocks) == seen
     assert max(_stamp(c) for c in clocks) <= request.release_time_s + 1e-9
     assert not takeoffs
+    # The world is paused, its sensors still answer: the last frame's board/state again, at the
+    # held instant, so a supervisor on a steady clock sees a live robot (a dead sim sends none).
+    n, beats = len(boards), sim.heartbeats
+    assert spin_until(executor, lambda: sim.heartbeats >= beats + 2 and len(boards) >= n + 2, 10.0)
+    held = boards[n:]
+    assert {(b.header.stamp.sec, b.header.stamp.nanosec) for b in held} == {
+        (boards[n - 1].header.stamp.sec, boards[n - 1].header.stamp.nanosec)
+    }
+    assert sim.jump_pending and len(clocks) == seen
     # The takeoff is in: time goes on from the release, in frames, without a jump.
     gate.set()
     assert spin_until(

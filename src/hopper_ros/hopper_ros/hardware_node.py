@@ -13,6 +13,7 @@ Nothing blocks a callback (STYLE 11): services await worker jobs with :meth:`wai
 from __future__ import annotations
 
 import concurrent.futures
+from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -23,15 +24,30 @@ from rclpy.subscription import Subscription
 from rclpy.task import Future
 
 from hopper_core.cli.realtime import SystemClock
+from hopper_core.config import check, param
 from hopper_core.drivers.worker import HardwareWorker
 from hopper_core.errors import DeviceTimeoutError, HopperError
-from hopper_ros.parameters import ParamSpec, declare_table
+from hopper_ros.parameters import declare_config
 
 D = TypeVar("D")
 R = TypeVar("R")
 
 
-class HardwareNode(Node, Generic[D]):
+@dataclass(frozen=True)
+class HardwareNodeConfig:
+    """The parameters every hardware node has; a node's own config extends it."""
+
+    autostart: bool = param(True, "", "configure and activate at start")
+    diagnostics_period_s: float = param(1.0, "s", "diagnostics publication period", 0.1, 60.0)
+
+    def __post_init__(self) -> None:
+        check(self)
+
+
+K = TypeVar("K", bound=HardwareNodeConfig)
+
+
+class HardwareNode(Node, Generic[D, K]):
     """A lifecycle node that owns one device through a core driver on a worker thread.
 
     Subclasses implement :meth:`build` (driver and worker from the parameters; raise a
@@ -43,9 +59,10 @@ class HardwareNode(Node, Generic[D]):
     #: Short name of the device in log lines ("servo bus", "board link").
     DEVICE = "device"
 
-    def __init__(self, name: str, parameters: dict[str, ParamSpec], **kwargs: Any) -> None:
+    def __init__(self, name: str, config: type[K], **kwargs: Any) -> None:
         super().__init__(name, **kwargs)
-        declare_table(self, parameters)
+        #: The node's own parameters (read-only while it runs), declared from ``config``.
+        self.node_config: K = declare_config(self, config)
         self._group = MutuallyExclusiveCallbackGroup()
         self._service_group = ReentrantCallbackGroup()  # services wait; nothing else does
         self._wall = SystemClock()
@@ -55,7 +72,7 @@ class HardwareNode(Node, Generic[D]):
         self._last_level: int | None = None
         self._diag_pub: Any = None
         self._owned: list[Any] = []
-        if self.get_parameter("autostart").value:
+        if self.node_config.autostart:
             self._autostart = self.create_timer(0.0, self._on_autostart, callback_group=self._group)
 
     # ----- to implement -----------------------------------------------------------------------
@@ -80,9 +97,6 @@ class HardwareNode(Node, Generic[D]):
         """Called once the worker is stopped, before the interfaces go."""
 
     # ----- helpers for subclasses -------------------------------------------------------------
-    def _p(self, name: str) -> Any:
-        return self.get_parameter(name).value
-
     def own(self, entity: Any) -> Any:
         """Keep a publisher/subscription/service to destroy on cleanup; returns it."""
         self._owned.append(entity)

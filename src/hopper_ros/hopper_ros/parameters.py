@@ -1,13 +1,16 @@
-"""Parameters declared once, from a table: default, type, description with units, bounds.
+"""Parameters declared once, from a config dataclass: default, type, unit, range, description.
 
-Every node of the stack keeps one ``PARAMETERS`` table and calls :func:`declare_table`, so a
-parameter's type, unit and range live in one place (STYLE rule 9) and YAML keys are checked
-against the same declarations (tests/nodes/test_parameter_files.py).
+Every node of the stack declares its parameters from frozen dataclasses whose fields are made
+with :func:`hopper_core.config.param` (the core's configs, such as ``CycleConfig`` or
+``BatteryParams``, and a small config of the node's own for what only the node uses, such as
+its rates). :func:`declare_config` turns each field into a ROS parameter with its descriptor and
+builds the dataclass from the values, so a parameter's type, unit and range live in one place and
+YAML keys are checked against the same declarations (tests/nodes/test_parameter_files.py).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from typing import Any, TypeVar
 
 from rcl_interfaces.msg import (
@@ -20,13 +23,10 @@ from rcl_interfaces.msg import (
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hopper_core.config import coerce, param_fields, replace_checked
+from hopper_core.config import ParamField, coerce, param_fields, replace_checked
 from hopper_core.errors import ConfigError
 
 C = TypeVar("C")
-
-#: (default, rcl_interfaces/ParameterType, description with unit, (low, high) or None)
-ParamSpec = tuple[Any, int, str, tuple[float, float] | None]
 
 T = ParameterType
 
@@ -34,7 +34,7 @@ T = ParameterType
 def descriptor(
     name: str, ptype: int, text: str, bounds: tuple[float, float] | None
 ) -> ParameterDescriptor:
-    """The ParameterDescriptor of one table row (a range only for numeric types)."""
+    """The ParameterDescriptor of one parameter (a range only for numeric types)."""
     d = ParameterDescriptor(name=name, type=ptype, description=text)
     if bounds is not None and ptype == T.PARAMETER_INTEGER:
         d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=0)]
@@ -43,20 +43,6 @@ def descriptor(
             FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)
         ]
     return d
-
-
-def declare_table(node: Node, table: Mapping[str, ParamSpec]) -> dict[str, Any]:
-    """Declare every row on ``node``; return the values (overrides and YAML applied).
-
-    The values are read when the node starts: a change at run time is refused by rclpy with
-    the reason ("read-only"), never silently accepted and ignored.
-    """
-    values = {}
-    for name, (default, ptype, text, bounds) in table.items():
-        d = descriptor(name, ptype, text, bounds)
-        d.read_only = True
-        values[name] = node.declare_parameter(name, default, d).value
-    return values
 
 
 # ----- parameters declared from a hopper_core config (hopper_core.config.param) ----------------
@@ -84,15 +70,35 @@ def _ptype(default: Any) -> int:
     raise ConfigError(f"no ROS parameter type for {default!r}")
 
 
-def config_table(cls: type[Any], prefix: str = "") -> dict[str, ParamSpec]:
-    """The declaration table of a config dataclass's :func:`hopper_core.config.param` fields."""
-    table: dict[str, ParamSpec] = {}
-    for pf in param_fields(cls):
-        bounds = None
-        if pf.info.low is not None and pf.info.high is not None:
-            bounds = (pf.info.low, pf.info.high)
-        table[prefix + pf.name] = (pf.default, _ptype(pf.default), pf.info.text, bounds)
-    return table
+_ORIGIN = "_hopper_parameter_origin"
+
+
+def declared_from(node: Node) -> dict[str, str]:
+    """Each parameter declared through this module -> ``Config.field`` it comes from."""
+    origin: dict[str, str] = getattr(node, _ORIGIN, {})
+    return dict(origin)
+
+
+def _declare(node: Node, name: str, pf: ParamField, cls: type[Any]) -> Any:
+    bounds = None
+    if pf.info.low is not None and pf.info.high is not None:
+        bounds = (pf.info.low, pf.info.high)
+    ptype = _ptype(pf.default)
+    d = descriptor(name, ptype, pf.info.text, bounds)
+    d.read_only = not pf.info.live
+    # An integer for a double is accepted, as `ros2 param` users expect.
+    d.dynamic_typing = ptype == T.PARAMETER_DOUBLE
+    # A name two configs share raises ParameterAlreadyDeclaredException here: never two homes.
+    value = node.declare_parameter(name, pf.default, d).value
+    if not hasattr(node, _ORIGIN):
+        setattr(node, _ORIGIN, {})
+    getattr(node, _ORIGIN)[name] = f"{cls.__name__}.{pf.name}"
+    return value
+
+
+def declared_names(cls: type[Any], prefix: str = "") -> list[str]:
+    """The ROS parameter names ``cls`` declares under ``prefix``, in declaration order."""
+    return [prefix + pf.name for pf in param_fields(cls)]
 
 
 def declare_config(node: Node, cls: type[C], prefix: str = "", **fixed: Any) -> C:
@@ -102,16 +108,7 @@ def declare_config(node: Node, cls: type[C], prefix: str = "", **fixed: Any) -> 
     not marked ``live`` are read-only: a change at run time is refused by rclpy with a reason.
     A value out of range raises ConfigError naming the parameter.
     """
-    values: dict[str, Any] = {}
-    for pf in param_fields(cls):
-        name = prefix + pf.name
-        _, ptype, text, bounds = config_table(cls, prefix)[name]
-        d = descriptor(name, ptype, text, bounds)
-        d.read_only = not pf.info.live
-        # An integer for a double is accepted, as `ros2 param` users expect.
-        d.dynamic_typing = ptype == T.PARAMETER_DOUBLE
-        value = node.declare_parameter(name, pf.default, d).value
-        values[pf.name] = value
+    values = {pf.name: _declare(node, prefix + pf.name, pf, cls) for pf in param_fields(cls)}
     return cls(**coerce(cls, values), **fixed)  # type: ignore[call-arg]
 
 
@@ -138,12 +135,7 @@ def declare_config_parameters(node: Node, cls: type[Any], prefix: str = "") -> N
     """Declare ``cls``'s parameters (as :func:`declare_config`) without building it yet: a
     lifecycle node declares at construction and builds its settings at configure."""
     for pf in param_fields(cls):
-        name = prefix + pf.name
-        _, ptype, text, bounds = config_table(cls, prefix)[name]
-        d = descriptor(name, ptype, text, bounds)
-        d.read_only = not pf.info.live
-        d.dynamic_typing = ptype == T.PARAMETER_DOUBLE
-        node.declare_parameter(name, pf.default, d)
+        _declare(node, prefix + pf.name, pf, cls)
 
 
 def declared_config(node: Node, cls: type[C], prefix: str = "", **fixed: Any) -> C:

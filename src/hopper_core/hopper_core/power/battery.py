@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hopper_core.config import check, param
 from hopper_core.errors import ConfigError
 from hopper_core.robot.board import CHANNEL_BY_NAME, channel_range
 
@@ -38,9 +39,9 @@ def soc_from_ocv(voltage_v: float, cells: int) -> float:
 
 @dataclass(frozen=True)
 class BatteryParams:
-    cells: int = 2  # in series (2S, 7.4 V nominal)
-    capacity_ah: float = 1.0  # rated capacity, Ah
-    internal_resistance_ohm: float = 0.06  # whole pack
+    cells: int = param(2, "", "LiPo cells in series (2S: 7.4 V nominal)", 1, 12)
+    capacity_ah: float = param(1.0, "Ah", "rated capacity", 0.01, 100.0)
+    internal_resistance_ohm: float = param(0.06, "ohm", "whole-pack resistance", 0.0, 5.0)
     rest_current_a: float = 0.03  # below this |I| the pack is resting and OCV is trusted
     rest_time_s: float = 30.0  # rest needed before trusting OCV
     ocv_gain_per_s: float = 0.01  # how fast the estimate follows OCV at rest, 1/s
@@ -50,6 +51,7 @@ class BatteryParams:
     max_dt_s: float = 5.0  # a longer gap between samples is not integrated, s
 
     def __post_init__(self) -> None:
+        check(self)
         if self.cells < 1:
             raise ConfigError(f"cells must be >= 1, got {self.cells}")
         for name in ("capacity_ah", "rest_time_s", "ocv_gain_per_s", "max_current_a", "max_dt_s"):

@@ -2,21 +2,41 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
+from hopper_core.config import check, param
 from hopper_core.errors import ConfigError
 
 
 @dataclass(frozen=True)
 class BudgetParams:
-    spring_energy_full_j: float = 9.0  # spring energy at charge level 1 (from the mechanism model)
-    charge_efficiency: float = 0.25  # battery -> spring: servo motor x power screw x gear losses
-    charge_time_s: float = 60.0  # time the charge takes at full charge level
-    electronics_power_w: float = 0.8  # companion computer + radio + board while charging
-    reserve_fraction: float = 0.2  # state of charge kept for self-righting and communication
+    """What a hop costs. ``spring_energy_full_j`` 0 means "from the mechanism model": the node
+    resolves it (:meth:`resolved`) before any budget is computed."""
+
+    spring_energy_full_j: float = param(
+        0.0, "J", "spring energy at charge level 1; 0 = from the mechanism model", 0.0, 1e3
+    )
+    charge_efficiency: float = param(
+        0.25, "", "battery-to-spring efficiency (servo motor x power screw x gears)", 0.01, 1.0
+    )
+    charge_time_s: float = param(60.0, "s", "time the charge takes at charge level 1", 0.0, 3600.0)
+    electronics_power_w: float = param(
+        0.8, "W", "computer, radio and board load while charging", 0.0, 100.0
+    )
+    reserve_fraction: float = param(
+        0.2, "", "state of charge kept for self-righting and the radio", 0.0, 0.99
+    )
+
+    def resolved(self, model_full_j: float) -> BudgetParams:
+        """These parameters with the model's full-charge spring energy where 0 asks for it."""
+        if self.spring_energy_full_j > 0.0:
+            return self
+        return dataclasses.replace(self, spring_energy_full_j=model_full_j)
 
     def __post_init__(self) -> None:
+        check(self)
         if not 0.0 < self.charge_efficiency <= 1.0:
             raise ConfigError(f"charge_efficiency must be in (0, 1], got {self.charge_efficiency}")
         if not 0.0 <= self.reserve_fraction < 1.0:
@@ -58,6 +78,8 @@ def energy_budget(
     """
     if not 0.0 <= charge_level <= 1.0:
         raise ConfigError(f"charge_level must be in [0, 1], got {charge_level}")
+    if not params.spring_energy_full_j > 0.0:
+        raise ConfigError("spring_energy_full_j is 0 (from the model): resolve it first")
     spring = params.spring_energy_full_j * charge_level
     per_hop = (
         spring / params.charge_efficiency

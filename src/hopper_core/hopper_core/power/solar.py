@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hopper_core.config import check, param
 from hopper_core.errors import ConfigError
 from hopper_core.robot.board import CHANNEL_BY_NAME, channel_range
 
@@ -22,8 +23,8 @@ _CURRENT_RANGE = channel_range(CHANNEL_BY_NAME["solar_current"])
 
 @dataclass(frozen=True)
 class SolarParams:
-    area_m2: float = 0.018  # ultra-thin monocrystalline cells on the trunk
-    efficiency: float = 0.20  # cell efficiency at the maximum power point
+    area_m2: float = param(0.018, "m^2", "area of the cells on the trunk", 1e-4, 10.0)
+    efficiency: float = param(0.20, "", "cell efficiency at the maximum power point", 0.01, 1.0)
     tracking_efficiency: float = 0.85  # charger's share of the maximum power it extracts
     min_voltage_v: float = 1.0  # below this the panel is dark
     # Headroom over the panel's rated peak before a power is called impossible (cold cells and
@@ -32,6 +33,7 @@ class SolarParams:
     max_dt_s: float = 5.0  # a longer gap between samples is not integrated, s
 
     def __post_init__(self) -> None:
+        check(self)
         for name in ("area_m2", "efficiency", "tracking_efficiency", "power_margin", "max_dt_s"):
             value = getattr(self, name)
             if not (value > 0.0 and math.isfinite(value)):
