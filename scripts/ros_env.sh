@@ -9,7 +9,23 @@ source "$ROOT/env.sh"
 unset _hopper_nounset
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 unset ROS_STATIC_PEERS
-# A domain per run, so concurrent runs (and other checkouts) never hear each other.
+# A domain per run, so concurrent runs (and other checkouts) never hear each other: claimed with
+# a lock in <tmp>/hopper-ros-domains (as the tests do, tests/_domains.py), held by this shell and
+# everything it starts, dropped by the kernel when the last of them exits. HOPPER_DOMAIN_ID set
+# by hand is taken as it is.
 if [ -z "${HOPPER_DOMAIN_ID:-}" ]; then
-  export ROS_DOMAIN_ID=$(( ($$ % 100) + 1 ))
+  _hopper_locks="${TMPDIR:-/tmp}/hopper-ros-domains"
+  mkdir -p "$_hopper_locks"
+  _hopper_start=$(( $$ % 100 ))
+  export ROS_DOMAIN_ID=$(( _hopper_start + 1 ))  # (if no lock can be had: the pid's, unclaimed)
+  for _hopper_k in $(seq 0 99); do
+    _hopper_d=$(( (_hopper_start + _hopper_k) % 100 + 1 ))
+    exec {_hopper_fd}>>"$_hopper_locks/$_hopper_d.lock"
+    if flock -n "$_hopper_fd"; then
+      export ROS_DOMAIN_ID=$_hopper_d
+      break
+    fi
+    exec {_hopper_fd}>&-
+  done
+  unset _hopper_locks _hopper_start _hopper_k _hopper_d
 fi

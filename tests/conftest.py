@@ -7,21 +7,20 @@ before anything imports rclpy, so tests never hear (or talk to) another run or t
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
 
+import _domains  # noqa: E402
 
-def _pick_domain_id() -> int:
-    # 1..100 are valid on every host; the pid spreads concurrent runs across them.
-    return 1 + (os.getpid() % 100)
-
-
+# The run's domain: claimed (a lock no concurrent run can take), the pid spreading the start.
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("HOPPER_TEST_DOMAIN_ID", str(_pick_domain_id()))
+os.environ["HOPPER_TEST_DOMAIN_ID"] = str(_domains.claim(1 + os.getpid() % 100))
 os.environ["ROS_DOMAIN_ID"] = os.environ["HOPPER_TEST_DOMAIN_ID"]
 os.environ.pop("ROS_STATIC_PEERS", None)
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")

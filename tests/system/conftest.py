@@ -17,21 +17,23 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import rclpy
+from _domains import claim, release
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
 Spawn = Callable[..., subprocess.Popen[str]]
-_domains = itertools.count(1)
+_next = itertools.count(1)
 
 
 @pytest.fixture(autouse=True)
-def own_domain(monkeypatch: pytest.MonkeyPatch) -> int:
+def own_domain(monkeypatch: pytest.MonkeyPatch) -> Iterator[int]:
     """A ROS domain per system test: processes a previous test left behind (or its DDS
     participants the graph still remembers for a lease period) cannot answer this one."""
     base = int(os.environ["HOPPER_TEST_DOMAIN_ID"])
-    domain = 1 + (base + next(_domains)) % 100
+    domain = claim(base + next(_next))
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    return domain
+    yield domain
+    release(domain)  # (its processes are gone: the fixtures that started them ended first)
 
 
 @pytest.fixture

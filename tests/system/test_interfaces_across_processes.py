@@ -5,17 +5,21 @@ from __future__ import annotations
 import importlib
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from subprocess import Popen
 from typing import Any
 
 from _ros_helpers import sample_message, spin_until
-from conftest import Spawn
 from interfaces import interface_names
 from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+#: The spawn fixture (tests/system/conftest.py): starts a process, stops it at teardown.
+Spawn = Callable[..., Popen[str]]
 
 PEER = Path(__file__).with_name("_interface_peer.py")
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 import yaml
+from _domains import claim, release
 
 HOPPER = [sys.executable, "-m", "hopper_bringup.operator_cli", "--json", "--timeout", "60"]
 
@@ -43,8 +44,8 @@ def hopper(*args: str, timeout: float = 400.0) -> tuple[int, dict[str, Any]]:
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[subprocess.Popen[str]]:
     """The sim profile in operator mode, on a domain of this module."""
-    domain = str(1 + (int(os.environ["HOPPER_TEST_DOMAIN_ID"]) + 57) % 100)
-    STACK_ENV["ROS_DOMAIN_ID"] = domain
+    domain = claim(int(os.environ["HOPPER_TEST_DOMAIN_ID"]) + 57)
+    STACK_ENV["ROS_DOMAIN_ID"] = str(domain)
     out_dir = tmp_path_factory.mktemp("bag")
     proc = subprocess.Popen(
         [
@@ -73,6 +74,7 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[subprocess.Popen
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+        release(domain)
 
 
 def wait_ready() -> dict[str, Any]:

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections.abc import Callable
+from subprocess import Popen
 
 import yaml
-from conftest import Spawn
+
+#: The spawn fixture (tests/system/conftest.py): starts a process, stops it at teardown.
+Spawn = Callable[..., Popen[str]]
+
 
 TOPIC = [sys.executable, "-m", "hopper_bringup.topic_tool"]
 
