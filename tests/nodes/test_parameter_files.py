@@ -105,5 +105,12 @@ def test_every_parameter_is_declared_from_a_config_field(
                 ranged = bool(d.floating_point_range or d.integer_range)
                 unbounded = ("[" not in d.description) and not ranged
                 assert ranged or unbounded, f"{name}: a range in the text but not the descriptor"
+        # Not live = read-only while the node runs: a set is refused with the reason, never
+        # silently accepted and ignored (a live one is validated by live_updates).
+        fixed = [n for n in sorted(origin) if node.describe_parameter(n).read_only]
+        for name in fixed:
+            current = node.get_parameter(name).value
+            (result,) = node.set_parameters([Parameter(name, value=current)])
+            assert not result.successful and result.reason, (name, result)
     finally:
         node.destroy_node()
