@@ -4,10 +4,12 @@ Starts the simulator at 1x (the robot's real rate) with the cycle node, and a ba
 node (republishes what it gets), each as its own process. This process sends teleop STEER
 commands (deadman held) alternating between two headings and times each one until the cycle's
 ``servo/commands`` carries the new steering goal; it also times a message through the echo, on
-the same machine in the same run. Prints p50/p99 of both and their ratio.
+the same machine in the same run. Prints p50/p99 of both and their ratio, for the cycle on
+each executor (``--executors``, default both: rclpy's SingleThreadedExecutor and the
+EventsExecutor, the stack's default).
 
 Goal (issue 10): teleop to servo command p99 <= 10 ms at 1x.
-Usage: python benchmarks/bench_teleop_latency.py [--samples N]
+Usage: python benchmarks/bench_teleop_latency.py [--samples N] [--executors events,single]
 """
 
 from __future__ import annotations
@@ -105,61 +107,86 @@ def spin_until(node: Node, cond: object, timeout: float) -> bool:
     return False
 
 
+def measure(node: Bench, samples: int) -> list[float]:
+    """Teleop STEER -> the steering goal on servo/commands, s, for ``samples`` commands."""
+    assert spin_until(node, lambda: node.phase == HopperState.PHASE_IDLE, 60.0), "no IDLE"
+    lat: list[float] = []
+    for i in range(samples):
+        heading = 0.1 if i % 2 == 0 else -0.1
+        if not spin_until(node, lambda: node.phase == HopperState.PHASE_IDLE, 5.0):
+            continue
+        t0 = time.perf_counter()
+        node.steer(heading)
+        got = spin_until(node, lambda h=heading: abs(node.steer_goal - h) < 0.02, 1.0)
+        if got:
+            lat.append(time.perf_counter() - t0)
+        spin_until(node, lambda: node.phase != HopperState.PHASE_IDLE, 0.5)
+    return lat
+
+
+def stop(proc: subprocess.Popen[bytes]) -> None:
+    proc.send_signal(2)
+    try:
+        proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=100)
+    ap.add_argument("--executors", default="events,single", help="the cycle's, comma separated")
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory() as d:
         profile = Path(d) / "teleop.yaml"
         profile.write_text(PROFILE)
-        launcher = subprocess.Popen(
-            [sys.executable, "-m", "hopper_bringup.launcher", "--profile", str(profile)],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
         echo = subprocess.Popen([sys.executable, "-c", ECHO])
         rclpy.init()
         node = Bench()
         try:
-            assert spin_until(node, lambda: node.phase == HopperState.PHASE_IDLE, 60.0), "no IDLE"
             echo_lat: list[float] = []
+            assert spin_until(node, lambda: node.count_publishers("bench/echo_out") > 0, 30.0)
             for _ in range(args.samples):
                 n = node.echoed
                 t0 = time.perf_counter()
                 node.echo_in.publish(Header())
                 if spin_until(node, lambda n=n: node.echoed > n, 1.0):
                     echo_lat.append(time.perf_counter() - t0)
-            teleop_lat: list[float] = []
-            for i in range(args.samples):
-                heading = 0.1 if i % 2 == 0 else -0.1
-                if not spin_until(node, lambda: node.phase == HopperState.PHASE_IDLE, 5.0):
-                    continue
-                t0 = time.perf_counter()
-                node.steer(heading)
-                got = spin_until(node, lambda h=heading: abs(node.steer_goal - h) < 0.02, 1.0)
-                if got:
-                    teleop_lat.append(time.perf_counter() - t0)
-                spin_until(node, lambda: node.phase != HopperState.PHASE_IDLE, 0.5)
-            te50, te99 = percentile(teleop_lat, 50), percentile(teleop_lat, 99)
             ec50, ec99 = percentile(echo_lat, 50), percentile(echo_lat, 99)
             print(
-                f"bare echo (round trip)      : p50 {ec50:6.2f} ms, p99 {ec99:6.2f} ms, n={len(echo_lat)}"
+                f"bare echo (round trip)          : p50 {ec50:6.2f} ms, p99 {ec99:6.2f} ms, "
+                f"n={len(echo_lat)}"
             )
-            print(
-                f"teleop -> servo/commands    : p50 {te50:6.2f} ms, p99 {te99:6.2f} ms, "
-                f"n={len(teleop_lat)}; ratio p99 {te99 / ec99:.2f}x echo; goal p99 <= 10 ms: "
-                f"{'met' if te99 <= 10.0 else 'NOT met'}"
-            )
+            for executor in args.executors.split(","):
+                launcher = subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "hopper_bringup.launcher",
+                        "--profile",
+                        str(profile),
+                        "--executor",
+                        executor,
+                    ],
+                    stdout=subprocess.DEVNULL,
+                    stderr=subprocess.DEVNULL,
+                )
+                try:
+                    teleop_lat = measure(node, args.samples)
+                finally:
+                    stop(launcher)
+                node.phase = -1
+                te50, te99 = percentile(teleop_lat, 50), percentile(teleop_lat, 99)
+                print(
+                    f"teleop -> servo/commands {executor:>6}: p50 {te50:6.2f} ms, p99 "
+                    f"{te99:6.2f} ms, n={len(teleop_lat)}; ratio p99 {te99 / ec99:.2f}x echo; "
+                    f"goal p99 <= 10 ms: {'met' if te99 <= 10.0 else 'NOT met'}"
+                )
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
-            for p in (launcher, echo):
-                p.send_signal(2)
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+            stop(echo)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,7 @@ from typing import Any
 import rclpy
 import yaml
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.parameter import Parameter
 
 from hopper_bringup.overrides import check_overrides
@@ -50,6 +50,13 @@ from hopper_bringup.profile import (
     ProfileError,
     expand,
     load_profile,
+)
+from hopper_ros.runner import (
+    DEFAULT_EXECUTOR,
+    EXECUTOR_ENV,
+    EXECUTORS,
+    executor_name,
+    make_executor,
 )
 
 STOP_GRACE_S = 5.0
@@ -310,7 +317,7 @@ def run_composed(
     duration_s: float,
     run_dir: Path | None = None,
     *,
-    executor_name: str = "single",
+    executor_name: str = DEFAULT_EXECUTOR,
 ) -> int:
     """Build every node class in this process and spin them on one executor.
 
@@ -327,27 +334,12 @@ def run_composed(
     return rc or aux_rc
 
 
-#: Executors a composed stack can spin on (benchmarks/bench_footprint.py compares them).
-EXECUTORS = ("single", "events")
-
-
-def make_executor(name: str) -> Any:
-    """``single``: rclpy's SingleThreadedExecutor; ``events``: rclpy.experimental.EventsExecutor."""
-    if name == "events":
-        from rclpy.experimental import EventsExecutor  # noqa: PLC0415 - optional
-
-        return EventsExecutor()
-    if name != "single":
-        raise ProfileError(f"executor must be one of {', '.join(EXECUTORS)}, got {name!r}")
-    return SingleThreadedExecutor()
-
-
 def _spin_composed(
     profile: Profile,
     namespace: str,
     overrides: dict[str, str],
     duration_s: float,
-    executor_name: str = "single",
+    executor_name: str = DEFAULT_EXECUTOR,
 ) -> int:
     rclpy.init()
     nodes = []
@@ -370,7 +362,10 @@ def _spin_composed(
             )
         # Nodes never block in callbacks (STYLE 11; the hardware drivers do their I/O on
         # their own worker threads and await it asynchronously), so one thread serves them all.
-        executor = make_executor(executor_name)
+        try:
+            executor = make_executor(executor_name)
+        except ValueError as e:
+            raise ProfileError(str(e)) from e
         for node in nodes:
             executor.add_node(node)
         deadline = time.monotonic() + duration_s if duration_s > 0 else float("inf")
@@ -420,8 +415,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--executor",
         choices=EXECUTORS,
-        default=os.environ.get("HOPPER_EXECUTOR", "single"),
-        help="executor of a composed stack (default: single)",
+        default=executor_name(),
+        help=f"executor of every node, composed or in processes (they inherit it as "
+        f"{EXECUTOR_ENV}; default: {DEFAULT_EXECUTOR})",
     )
     parser.add_argument(
         "--no-mission",
@@ -469,6 +465,7 @@ def main(argv: list[str] | None = None) -> int:
                 run_dir,
                 executor_name=args.executor,
             )
+        os.environ[EXECUTOR_ENV] = args.executor  # every node process spins on it
         launcher = ProcessLauncher(profile, args.namespace, overrides, run_dir)
         signal.signal(signal.SIGINT, launcher.request_stop)
         signal.signal(signal.SIGTERM, launcher.request_stop)

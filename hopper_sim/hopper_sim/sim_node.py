@@ -22,8 +22,8 @@ robot is locked with the screw at rest the node computes that takeoff ahead, on 
 (a jump depends only on :attr:`~hopper_core.world.hopper.JumpRequest.model_inputs`), so a
 release usually finds its result waiting and sim time does not stop at all. While sim time
 stands still (a takeoff being computed, the clock held for a paced node) the last frame's
-``servo/states`` and ``board/state`` go out again every ``HOLD_HEARTBEAT_S`` of wall time: the
-world is paused but its sensors still answer, so the cycle (which judges freshness on a steady
+``servo/states``, ``board/state`` and ``/clock`` go out again every ``HOLD_HEARTBEAT_S`` of wall
+time (the same instant: no timer fires): the world is paused but its sensors still answer, so the cycle (which judges freshness on a steady
 clock) does not take a slow takeoff for a dead board, and a dead simulator still looks dead.
 
 Pacing (``pace_topic``, the cycle's ``hopper/state`` in the sim profile). At 20x and more a
@@ -68,9 +68,10 @@ from hopper_ros.runner import run
 #: behind than this drops the backlog (its achieved factor says so) instead of bursting.
 MAX_CATCH_UP_FRAMES = 3
 #: While sim time stands still (a takeoff being computed, the clock held for a paced node) the
-#: last frame's servo/states and board/state are sent again at this wall-time period: the world
-#: is paused, its sensors still answer, so a supervisor that judges freshness on a steady clock
-#: sees a live robot, and a dead simulator (no messages at all) as dead.
+#: last frame's servo/states, board/state and /clock are sent again at this wall-time period:
+#: the world is paused, its sensors still answer, so a supervisor that judges freshness on a
+#: steady clock sees a live robot (and a dead simulator, no messages at all, as dead), and a
+#: node restarted meanwhile learns the time.
 HOLD_HEARTBEAT_S = 0.1
 Predict = Callable[[HopperParams, float, float, float, float], HopResult]
 
@@ -181,6 +182,7 @@ class SimNode(Node):
         self._jump: Future[HopResult] | None = None
         self._last_states: ServoStates | None = None
         self._last_board: BoardState | None = None
+        self._last_clock: Clock | None = None
         self._published_wall_s = -math.inf
         self._heartbeats = 0
         # The takeoff computed ahead while armed, by its model inputs.
@@ -429,6 +431,10 @@ class SimNode(Node):
             self._servo_pub.publish(self._last_states)
         if self._last_board is not None:
             self._board_pub.publish(self._last_board)
+        if self._last_clock is not None:
+            # The same instant again: no timer fires, but a node (re)started while time stands
+            # still learns the time, stamps its messages with it, and the pacing can go on.
+            self._clock_pub.publish(self._last_clock)
         self._heartbeats += 1
 
     @property
@@ -461,7 +467,8 @@ class SimNode(Node):
             period = 1.0 / self._board_rate_hz
             # On its grid; a frame longer than the board period publishes once per frame.
             self._next_board_s = max(self._next_board_s + period, now + 1e-9)
-        self._clock_pub.publish(Clock(clock=stamp))
+        self._last_clock = Clock(clock=stamp)
+        self._clock_pub.publish(self._last_clock)
 
     def _refuse(self, text: str) -> None:
         self._refused += 1

@@ -159,7 +159,9 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     n = len(ticks)
     assert spin_until(executor, lambda: len(ticks) >= n + 10, 10.0)
     assert sim.jump_pending and sim.sim_time_s == request.release_time_s
-    assert len(clocks) == seen
+    # /clock only repeats the held instant (a node restarted now learns the time; none fires).
+    held_clock = {_stamp(c) for c in clocks[seen:]}
+    assert held_clock <= {_stamp(clocks[seen - 1])}, held_clock
     assert max(_stamp(c) for c in clocks) <= request.release_time_s + 1e-9
     assert not takeoffs
     # The world is paused, its sensors still answer: the last frame's board/state again, at the
@@ -170,7 +172,8 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     assert {(b.header.stamp.sec, b.header.stamp.nanosec) for b in held} == {
         (boards[n - 1].header.stamp.sec, boards[n - 1].header.stamp.nanosec)
     }
-    assert sim.jump_pending and len(clocks) == seen
+    assert sim.jump_pending
+    assert {_stamp(c) for c in clocks[seen:]} <= {_stamp(clocks[seen - 1])}
     # The takeoff is in: time goes on from the release, in frames, without a jump.
     gate.set()
     assert spin_until(
@@ -179,7 +182,8 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     assert not sim.jump_pending and world.jump_count == 1
     stamps = [_stamp(c) for c in clocks]
     frame_s = sim.frame_s
-    assert all(0.0 < b - a <= frame_s + 1e-9 for a, b in itertools.pairwise(stamps))
+    # Never back, never more than a frame at once (a repeat is a held instant sent again).
+    assert all(0.0 <= b - a <= frame_s + 1e-9 for a, b in itertools.pairwise(stamps))
     assert asked == [(0.7, 9.81, 1.1, 0.7)]
     direct = simulate_hop(world.hopper, charge=0.7)
     record = world.jumps[-1]

@@ -9,9 +9,12 @@ surfaces.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from typing import Any
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
@@ -21,14 +24,41 @@ except ImportError:  # pragma: no cover
     RCLError = RuntimeError
 
 
+#: Executors a node (or a composed stack) can spin on: ``single`` is rclpy's
+#: SingleThreadedExecutor (Python; it rebuilds its wait set on every wake), ``events`` is
+#: rclpy.experimental.EventsExecutor (C++; callbacks from events, no wait set).
+#: benchmarks/bench_footprint.py and bench_teleop_latency.py compare them.
+EXECUTORS = ("single", "events")
+#: The executor every node spins on unless ``HOPPER_EXECUTOR`` (or the launcher's --executor)
+#: says otherwise.
+DEFAULT_EXECUTOR = "events"
+EXECUTOR_ENV = "HOPPER_EXECUTOR"
+
+
+def executor_name() -> str:
+    """The executor asked for in the environment (``HOPPER_EXECUTOR``), else the default."""
+    return os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
+
+
+def make_executor(name: str, context: Context | None = None) -> Any:
+    """An executor by name (see :data:`EXECUTORS`); ValueError names the known ones."""
+    if name == "events":
+        from rclpy.experimental import EventsExecutor  # noqa: PLC0415 - loaded when chosen
+
+        return EventsExecutor(context=context)
+    if name != "single":
+        raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {name!r}")
+    return SingleThreadedExecutor(context=context)
+
+
 def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
-    """Spin ``node`` on a single-threaded executor until ``done()`` or shutdown.
+    """Spin ``node`` on the chosen executor (:func:`executor_name`) until ``done()`` or shutdown.
 
     An error out of rclpy's own machinery while the context is still valid (seen: a message
     take failing inside pybind under load) is logged and spinning goes on; ten in a row mean
     something is really broken, and the error is raised.
     """
-    executor = SingleThreadedExecutor(context=node.context)
+    executor = make_executor(executor_name(), node.context)
     executor.add_node(node)
     consecutive = 0
     try:
