@@ -78,6 +78,7 @@ from hopper_msgs.msg import (
 from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight, Steer
 from hopper_ros.convert import board_reading, servo_command, servo_reading, takeoff_report
 from hopper_ros.convert_nav import ODOM_FRAME, odometry_msg, pose_stamped
+from hopper_ros.durable import BackgroundWriter
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
@@ -213,6 +214,10 @@ class CycleNode(Node):
         self._dropped: dict[str, int] = {}
         self._last_drop = ""
         self._events: EventLog | None = None
+        # Event lines and state files are fsync'd on a writer thread, in order: never on the
+        # executor, where each fsync would hold up every callback (a teleop command too).
+        self._writer = BackgroundWriter("cycle-durable", self.get_logger().error)
+        self._durable_error = ""  # a failed state write, reported by the next tick
         if str(p.event_log):
             try:
                 self._events = EventLog(Path(os.path.expanduser(str(p.event_log))))
@@ -428,10 +433,8 @@ class CycleNode(Node):
         log = self._events
         if log is None:
             return
-        try:
-            getattr(log, kind)(self._steady_s(), *args, **fields)
-        except OSError as e:
-            self.get_logger().error(f"event log write failed: {e}")
+        t = self._steady_s()
+        self._writer.submit("event log write", lambda: getattr(log, kind)(t, *args, **fields))
 
     def _watchdog(self) -> None:
         """Run the control tick on the steady clock when the node clock has stopped."""
@@ -500,9 +503,13 @@ class CycleNode(Node):
         self._persist()
 
     def _persist(self) -> None:
-        """Write the durable state when something in it changed (atomically, see persist)."""
+        """Write the durable state when something in it changed (atomically, see persist; on
+        the writer thread)."""
         if not self._state_file:
             return
+        if self._durable_error:
+            error, self._durable_error = self._durable_error, ""
+            self._refuse(error)
         ctl = self._ctl
         charge = ctl.charge_level if ctl.phase in _HELD else 0.0
         key = (
@@ -515,24 +522,26 @@ class CycleNode(Node):
         if key == self._saved_key:
             return
         confidence = "unknown" if math.isnan(charge) else "integrated"
-        try:
-            save_record(
-                self._state_file,
-                CycleRecord(
-                    phase=ctl.phase.name,
-                    charge_level=charge,
-                    charge_confidence=confidence,
-                    hop_count=self._hop_count,
-                    heading_rad=ctl.heading_rad,
-                    fault_code=int(ctl.fault_code),
-                    fault_text=ctl.fault_text,
-                    saved_at_s=self._now_s(),
-                ),
-            )
-        except OSError as e:
-            self._refuse(f"durable state not written: {e}")
-            return
+        record = CycleRecord(
+            phase=ctl.phase.name,
+            charge_level=charge,
+            charge_confidence=confidence,
+            hop_count=self._hop_count,
+            heading_rad=ctl.heading_rad,
+            fault_code=int(ctl.fault_code),
+            fault_text=ctl.fault_text,
+            saved_at_s=self._now_s(),
+        )
+        path = self._state_file
         self._saved_key = key
+        self._writer.submit(
+            "durable state write", lambda: save_record(path, record), self._state_not_written
+        )
+
+    def _state_not_written(self, text: str) -> None:
+        """(writer thread) A state write failed: the next tick says so and writes again."""
+        self._durable_error = text
+        self._saved_key = ()
 
     def _predict_if_needed(self) -> None:
         ctl = self._ctl
@@ -1143,6 +1152,7 @@ class CycleNode(Node):
 
     def destroy_node(self) -> None:
         self._predictor.stop()
+        self._writer.drain()  # the last event lines and state are on disk before the log closes
         if self._events is not None:
             self._events.close()
         super().destroy_node()

@@ -105,12 +105,20 @@ def test_set_outputs_service(rig: Any, ros_context: Any, emulator: PtyServer) ->
     try:
         cli = client_node.create_client(SetBoardOutputs, "board/set_outputs")
         assert spin_until(executor, cli.service_is_ready, 3.0)
-        fut = cli.call_async(
-            SetBoardOutputs.Request(
-                mask=BoardState.DO_CAMERA_POWER, values=BoardState.DO_CAMERA_POWER
-            )
+        request = SetBoardOutputs.Request(
+            mask=BoardState.DO_CAMERA_POWER, values=BoardState.DO_CAMERA_POWER
         )
-        assert spin_until(executor, fut.done, 3.0)
+        for _ in range(5):
+            # A loaded machine can starve the pty for longer than link_timeout_s: the link then
+            # handshakes again and the call is refused with a code (right, and tested apart);
+            # this test is about the call on a link that is up, so it waits for one.
+            assert spin_until(
+                executor, lambda: bool(_probe.states) and _probe.states[-1].link_up, 10.0
+            )
+            fut = cli.call_async(request)
+            assert spin_until(executor, fut.done, 3.0)
+            if "handshake" not in fut.result().error_msg:
+                break
         assert fut.result().error_code == ErrorCode.NONE
         assert fut.result().digital_outputs & BoardState.DO_CAMERA_POWER
         with emulator.locked() as board:

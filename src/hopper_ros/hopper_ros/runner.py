@@ -30,8 +30,11 @@ except ImportError:  # pragma: no cover
 #: benchmarks/bench_footprint.py and bench_teleop_latency.py compare them.
 EXECUTORS = ("single", "events")
 #: The executor every node spins on unless ``HOPPER_EXECUTOR`` (or the launcher's --executor)
-#: says otherwise.
-DEFAULT_EXECUTOR = "events"
+#: says otherwise. Not ``events``: it costs half the CPU of ``single`` at idle and answers a
+#: teleop command sooner, but in this rclpy release it spins flat out while a coroutine awaits
+#: a future (the cycle at 95 % of a core through a hop action, measured; the same family as
+#: ros2/rclpy#1405), and the cycle's actions and services are coroutines. docs/supervision.md.
+DEFAULT_EXECUTOR = "single"
 EXECUTOR_ENV = "HOPPER_EXECUTOR"
 
 
