@@ -284,8 +284,11 @@ class CycleNode(Node):
         )
         self.create_timer(self._control_period_s, self._control)
         # The supervisor's watchdog: if the node clock (a simulator's /clock) stops, the control
-        # tick stops with it; this steady timer then runs it, so stale inputs still fault.
-        self.create_timer(self._control_period_s, self._watchdog, clock=self._steady)
+        # tick stops with it; this steady timer then runs it, so stale inputs still fault. On
+        # wall time the node clock cannot stop (a stalled executor stalls both timers alike),
+        # so the robot saves the 50 wakes a second.
+        if self.get_parameter("use_sim_time").value:
+            self.create_timer(self._control_period_s, self._watchdog, clock=self._steady)
         # Until start-up is over, say what it waits for on the steady clock too: on sim time
         # the timers above stand still until the simulator's first /clock.
         self._startup_timer = self.create_timer(0.5, self._start_up_status, clock=self._steady)
