@@ -114,6 +114,14 @@ class SimNodeConfig:
         0.0,
         10.0,
     )
+    moving_frame_s: float = param(
+        0.1,
+        "s",
+        "while the screw turns, a frame (and the pace lead) lasts at most this much sim time, so "
+        "the cycle sees the charge it stops at within it; 0 = whole frames",
+        0.0,
+        10.0,
+    )
     pace_timeout_s: float = param(
         30.0,
         "s",
@@ -198,6 +206,10 @@ class SimNode(Node):
         # At least a frame (a shorter lead would wait for the paced node every frame); the
         # input changes, the states that must not be missed, are held for separately.
         self._pace_lead_s = max(float(p.pace_lead_s), self.frame_s)
+        # While the screw turns: short frames and a short lead (whole servo periods).
+        periods = max(1, round(float(p.moving_frame_s) * self._servo_rate_hz))
+        self._moving_steps = periods * self._substeps if p.moving_frame_s > 0.0 else 0
+        self._moving_lead_s = max(float(p.pace_lead_s), periods / self._servo_rate_hz)
         self._pace_event_wait_s = float(p.pace_event_wait_s)
         self._barrier_s = -math.inf  # the last input change, sim time
         self._barrier_wall_s = 0.0
@@ -307,7 +319,11 @@ class SimNode(Node):
             if now_wall - self._barrier_wall_s <= self._pace_event_wait_s:
                 return True
             self._barrier_s = -math.inf  # (it published nothing for that instant: go on)
-        return self._world.time_s - self._pace_stamp_s > self._pace_lead_s + 1e-9
+        lead = self._moving_lead_s if self._screw_turning() else self._pace_lead_s
+        return self._world.time_s - self._pace_stamp_s > min(lead, self._pace_lead_s) + 1e-9
+
+    def _screw_turning(self) -> bool:
+        return self._moving_steps > 0 and self._servos.velocity(self._screw_id) != 0.0
 
     def _tick(self) -> None:
         if self.finished:
@@ -354,6 +370,8 @@ class SimNode(Node):
         """Step to the next frame boundary (or the release, or the end) and publish the frame."""
         world, dt = self._world, self._dt_s
         end = (self._steps // self._steps_per_frame + 1) * self._steps_per_frame
+        if self._screw_turning():
+            end = min(end, self._steps + self._moving_steps)
         if self._duration_steps:
             end = min(end, self._duration_steps)
         inputs = self._inputs
