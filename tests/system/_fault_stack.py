@@ -1,0 +1,384 @@
+"""The fault suite's robot: the onboard nodes under the launcher, supervised with respawn, flying
+the simulated robot over its wire face (hopper-sim-wire on pseudo-terminals), and a probe.
+
+The simulator runs beside the launcher (not as a profile process) so a test can kill it and
+start it again behind the same pty links, as a replugged bus adapter and board would be.
+Nothing here asserts on wall-clock time: waits are conditions with generous bounds; the
+figures (recovery time, data lost) are measured and reported, not asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+from _procs import alive, children_of
+from _ros_helpers import fast_servo_table
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.action import ActionClient
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.task import Future
+
+from hopper_bringup.profile import load_profile
+from hopper_core.cycle import requests
+from hopper_core.cycle.persist import load as load_record
+from hopper_core.eventlog import scan_log
+from hopper_msgs.action import Hop
+from hopper_msgs.msg import BoardState, EnergyBudget, ErrorCode, HopperState, ServoStates
+from hopper_msgs.srv import Charge, Discharge, Reset
+
+#: Bound of every wait for a condition on a loaded machine (never a timing assertion).
+WAIT_S = 120.0
+#: The onboard nodes of the wire face, each killed by the suite.
+ONBOARD = ("servo_driver", "board_link", "monitor", "power_monitor", "cycle", "recorder")
+SIMULATOR = "simulator"
+#: Nut end stop to end stop, s: a coarser screw lead keeps each charge short (tests only).
+STROKE_S = 4.0
+#: First respawn wait in the suite (the robot's profile waits longer; the backoff and limit
+#: are tested in test_supervision.py): a faster respawn only shortens the suite.
+RESPAWN_DELAY_S = 0.2
+P = HopperState
+NAMES = {getattr(P, n): n.removeprefix("PHASE_") for n in dir(P) if n.startswith("PHASE_")}
+HELD = (P.PHASE_CHARGE, P.PHASE_LOCKED, P.PHASE_RELEASE, P.PHASE_DISCHARGE)
+_JUMP = re.compile(r"^jump (\d+): charge ([\d.]+)", re.MULTILINE)
+
+
+def suite_profile(path: Path) -> Path:
+    """The sim-wire profile's onboard nodes and parameters, every node respawned (as the robot's
+    profile does), no emulator process (the test runs it) and no mission (the test flies)."""
+    wire = load_profile("sim-wire")
+    nodes = [
+        {
+            "name": n.name,
+            "package": n.package,
+            "executable": n.executable,
+            "class": n.class_path,
+            "respawn": True,
+            "respawn_delay_s": RESPAWN_DELAY_S,
+            "respawn_max": 50,
+        }
+        for n in wire.nodes
+        if n.name in ONBOARD
+    ]
+    assert {n["name"] for n in nodes} == set(ONBOARD)
+    doc = {
+        "description": "fault suite: the wire face's onboard nodes, respawned",
+        "use_sim_time": wire.use_sim_time,
+        "parameter_files": [str(f) for f in wire.parameter_files],
+        "nodes": nodes,
+    }
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return path
+
+
+@dataclass
+class Kill:
+    """One SIGKILL and what followed it."""
+
+    target: str
+    phase: str
+    at_s: float  # wall time of the kill (time.time(): compared with message stamps)
+    back_s: float = math.nan  # wall time of the first message from the new process
+    after: str = ""  # the cycle's phase once the target was back
+    notes: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def recovery_s(self) -> float:
+        return self.back_s - self.at_s
+
+
+def stamp_s(msg: Any) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+class Stack:
+    """The simulator, the launcher and a probe node; see the module docstring."""
+
+    def __init__(self, ctx: Context, executor: SingleThreadedExecutor, tmp: Path) -> None:
+        self.tmp = tmp
+        self.run_dir = tmp / "run"
+        self.run_dir.mkdir()
+        self.servo_link = self.run_dir / "servo"
+        self.board_link = self.run_dir / "board"
+        self.table = fast_servo_table(STROKE_S)
+        self.state_file = tmp / "cycle_state.json"
+        self.events = tmp / "events.jsonl"
+        self.bags = tmp / "bags"
+        self.sim: subprocess.Popen[bytes] | None = None
+        self.sim_logs: list[Path] = []
+        self.launcher: subprocess.Popen[bytes] | None = None
+        self.launcher_log = tmp / "launcher.log"
+        self._files: list[IO[bytes]] = []
+        self.kills: list[Kill] = []
+        self.releases = 0  # releases the test asked for (hop goals that reached RELEASE)
+        self.executor = executor
+        self.node = Node("fault_probe", context=ctx)
+        self.states: list[HopperState] = []
+        self.boards: list[BoardState] = []
+        self.servos: list[ServoStates] = []
+        self.budgets: list[EnergyBudget] = []
+        self.monitor_diag: list[DiagnosticArray] = []
+        n = self.node
+        n.create_subscription(HopperState, "hopper/state", self._on_state, 200)
+        n.create_subscription(BoardState, "board/state", self.boards.append, 200)
+        n.create_subscription(ServoStates, "servo/states", self.servos.append, 200)
+        n.create_subscription(EnergyBudget, "power/budget", self.budgets.append, 20)
+        n.create_subscription(DiagnosticArray, "diagnostics", self._on_diag, 50)
+        self.charge_client = n.create_client(Charge, requests.SERVICES["charge"])
+        self.discharge_client = n.create_client(Discharge, requests.SERVICES["discharge"])
+        self.reset_client = n.create_client(Reset, requests.SERVICES["reset"])
+        self.hop_client = ActionClient(n, Hop, requests.ACTION_HOP)
+        executor.add_node(n)
+
+    # ----- probe --------------------------------------------------------------------------
+    def _on_state(self, msg: HopperState) -> None:
+        self.states.append(msg)
+        del self.states[:-2000]
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        if any(s.name.startswith("monitor:") for s in msg.status):
+            self.monitor_diag.append(msg)
+            del self.monitor_diag[:-100]
+
+    def until(self, cond: Callable[[], bool], timeout_s: float = WAIT_S) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.02)
+            if cond():
+                return True
+        return cond()
+
+    def spin_for(self, cond: Callable[[], bool], what: str, timeout_s: float = WAIT_S) -> None:
+        assert self.until(cond, timeout_s), f"{what}; {self.context()}"
+
+    @property
+    def last(self) -> HopperState | None:
+        return self.states[-1] if self.states else None
+
+    def phase(self) -> int:
+        return self.states[-1].phase if self.states else -1
+
+    def fresh_state(self, since_s: float) -> HopperState | None:
+        """The latest hopper/state stamped after ``since_s`` (wall time), if any."""
+        s = self.last
+        return s if s is not None and stamp_s(s) > since_s else None
+
+    def context(self) -> str:
+        s = self.last
+        where = "no hopper/state" if s is None else f"{NAMES[s.phase]} {s.fault_text!r}"
+        return f"cycle {where}; launcher log tail: {self.launcher_tail()}"
+
+    def launcher_tail(self, n: int = 2500) -> str:
+        try:
+            return self.launcher_log.read_text(errors="replace")[-n:]
+        except OSError:
+            return ""
+
+    # ----- processes ----------------------------------------------------------------------
+    def start_sim(self) -> None:
+        log = self.tmp / f"sim-{len(self.sim_logs)}.log"
+        self.sim_logs.append(log)
+        f = log.open("wb")
+        self._files.append(f)
+        self.sim = subprocess.Popen(
+            [
+                "hopper-sim-wire",
+                "--servo-link",
+                str(self.servo_link),
+                "--board-link",
+                str(self.board_link),
+                "--servo-table",
+                self.table,
+            ],
+            stdout=f,
+            stderr=subprocess.STDOUT,
+        )
+        self.spin_for(lambda: "ready servo=" in log.read_text(errors="replace"), "sim not ready")
+
+    def start_launcher(self) -> None:
+        profile = suite_profile(self.tmp / "fault-suite.yaml")
+        params = {
+            "servo_driver.port": str(self.servo_link),
+            "board_link.port": str(self.board_link),
+            "cycle.state_file": str(self.state_file),
+            "cycle.event_log": str(self.events),
+            "recorder.output_dir": str(self.bags),
+            **{f"{n}.servo_table": self.table for n in ("servo_driver", "cycle", "monitor")},
+        }
+        doc = yaml.safe_load(profile.read_text())
+        doc["parameters"] = params
+        profile.write_text(yaml.safe_dump(doc), encoding="utf-8")
+        f = self.launcher_log.open("wb")
+        self._files.append(f)
+        self.launcher = subprocess.Popen(
+            [sys.executable, "-m", "hopper_bringup.launcher", "--profile", str(profile)],
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            cwd=self.tmp,
+        )
+
+    def start(self) -> None:
+        self.start_sim()
+        self.start_launcher()
+        self.spin_for(
+            lambda: self.phase() == P.PHASE_IDLE and all(self.pid(n) for n in ONBOARD),
+            "the stack never got ready",
+        )
+        self.spin_for(lambda: bool(self.budgets) and self.budgets[-1].hop_allowed, "no budget")
+
+    def pid(self, name: str) -> int | None:
+        if name == SIMULATOR:
+            return self.sim.pid if self.sim is not None and self.sim.poll() is None else None
+        assert self.launcher is not None
+        for pid, cmdline in children_of(self.launcher.pid).items():
+            if f"__node:={name}" in cmdline:
+                return pid
+        return None
+
+    def pids(self) -> dict[str, int | None]:
+        return {n: self.pid(n) for n in (*ONBOARD, SIMULATOR)}
+
+    def stop(self) -> None:
+        pids = [p for p in self.pids().values() if p is not None]
+        for proc in (self.launcher, self.sim):
+            if proc is not None and proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        for proc in (self.launcher, self.sim):
+            if proc is None:
+                continue
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        for pid in pids:  # never leave a node behind, whatever the test did
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        for f in self._files:
+            f.close()
+        self.node.destroy_node()
+
+    # ----- what the world did -------------------------------------------------------------
+    def jumps(self) -> list[float]:
+        """Charges of the jumps the simulated robot made (every simulator run)."""
+        out = []
+        for log in self.sim_logs:
+            out += [float(m.group(2)) for m in _JUMP.finditer(log.read_text(errors="replace"))]
+        return out
+
+    def pawl_held(self) -> bool:
+        return bool(self.boards) and bool(
+            self.boards[-1].digital_inputs & BoardState.DI_PAWL_ENGAGED
+        )
+
+    def durable_records_intact(self) -> dict[str, Any]:
+        """Every complete event-log line parses; the cycle's state file reads."""
+        scan = scan_log(self.events)
+        assert scan.bad_lines == 0, f"{scan.bad_lines} event log lines do not parse"
+        record = load_record(self.state_file)
+        assert record is not None, "no cycle state file"
+        return {"events": len(scan.events), "torn_tail": scan.torn_tail, "record": record}
+
+    # ----- driving the cycle ----------------------------------------------------------------
+    def call(self, client: Any, request: Any) -> Any:
+        self.spin_for(client.service_is_ready, f"{client.srv_name} not served")
+        future = client.call_async(request)
+        self.spin_for(future.done, f"{client.srv_name} never answered")
+        return future.result()
+
+    def settled(self, since_s: float = -math.inf) -> HopperState:
+        """The cycle's state once it is up (fresh since ``since_s``) and not in start-up."""
+        self.spin_for(
+            lambda: (s := self.fresh_state(since_s)) is not None and s.phase != P.PHASE_UNKNOWN,
+            "the cycle is not up",
+        )
+        state = self.last
+        assert state is not None
+        return state
+
+    def to_rest(self, want_locked: bool, charge: float) -> HopperState:
+        """Bring the cycle to IDLE (or LOCKED at ``charge``) from wherever a kill left it:
+        reset a fault (or discharge a charge it does not know), discharge, or charge."""
+        for _ in range(12):
+            s = self.settled()
+            code, message = ErrorCode.NONE, ""
+            if s.phase == P.PHASE_FAULT:
+                r = self.call(self.reset_client, Reset.Request())
+                code, message = r.error_code, r.error_msg
+                if code == ErrorCode.WRONG_PHASE and self.pawl_held():
+                    # Refused only when the pawl holds a charge it does not know: discharge it.
+                    assert "discharge" in message, message
+                    d = self.call(self.discharge_client, Discharge.Request())
+                    code, message = d.error_code, d.error_msg
+            elif s.phase == P.PHASE_LOCKED and (
+                not want_locked or not abs(s.charge_level - charge) <= requests.CHARGE_TOLERANCE
+            ):
+                d = self.call(self.discharge_client, Discharge.Request())
+                code, message = d.error_code, d.error_msg
+            elif s.phase == P.PHASE_IDLE and want_locked:
+                c = self.call(self.charge_client, Charge.Request(charge_level=charge))
+                code, message = c.error_code, c.error_msg
+            elif s.phase in (P.PHASE_IDLE, P.PHASE_LOCKED):
+                return s
+            else:  # a phase on the way (a hop landing, a charge running): let it end
+                self.spin_for(
+                    lambda: self.phase() in (P.PHASE_IDLE, P.PHASE_LOCKED, P.PHASE_FAULT),
+                    "the cycle never came to rest",
+                )
+            if code == ErrorCode.BUSY:  # the request before it is ending in this very tick
+                n = len(self.states)
+                self.until(lambda n=n: len(self.states) > n + 5)
+                continue
+            assert code == ErrorCode.NONE, f"{message}; {self.context()}"
+        raise AssertionError(f"could not bring the cycle to rest: {self.context()}")
+
+    def charge_async(self, charge: float) -> Future:
+        self.spin_for(self.charge_client.service_is_ready, "charge not served")
+        return self.charge_client.call_async(Charge.Request(charge_level=charge))
+
+    def hop_async(self, charge: float) -> Future:
+        s = self.last
+        assert s is not None
+        self.spin_for(self.hop_client.server_is_ready, "hop not served")
+        return self.hop_client.send_goal_async(Hop.Goal(heading=s.heading, charge_level=charge))
+
+    # ----- the kill -----------------------------------------------------------------------
+    def kill(self, target: str) -> Kill:
+        pid = self.pid(target)
+        assert pid is not None, f"{target} is not running"
+        s = self.last
+        k = Kill(target, NAMES[s.phase] if s else "?", time.time())
+        os.kill(pid, signal.SIGKILL)
+        self.spin_for(lambda: not alive(pid), f"{target} survived SIGKILL")
+        if target == SIMULATOR:
+            assert self.sim is not None
+            self.sim.wait()
+        self.kills.append(k)
+        return k
+
+    def figures(self) -> str:
+        return json.dumps(
+            [
+                {
+                    "target": k.target,
+                    "phase": k.phase,
+                    "recovery_s": round(k.recovery_s, 2),
+                    "after": k.after,
+                    **k.notes,
+                }
+                for k in self.kills
+            ]
+        )
