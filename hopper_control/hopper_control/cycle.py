@@ -51,7 +51,7 @@ from hopper_core.cycle import (
 from hopper_core.cycle.machine import ErrorCode as CoreErrorCode
 from hopper_core.cycle.machine import FaultCode
 from hopper_core.cycle.odometry import HopOdometry, Pose2D
-from hopper_core.cycle.persist import CycleRecord
+from hopper_core.cycle.persist import CycleRecord, hops_after_restart
 from hopper_core.cycle.persist import load as load_record
 from hopper_core.cycle.persist import save as save_record
 from hopper_core.dynamics import HopResult, ballistic
@@ -479,8 +479,9 @@ class CycleNode(Node):
                 self._ctl.restore(
                     rec.charge_level, rec.heading_rad, sensors.pawl_engaged, sensors.nut_retracted
                 )
+                self._hop_count = hops_after_restart(rec, sensors.pawl_engaged)
                 self.get_logger().info(
-                    f"restored: hop {rec.hop_count}, heading {rec.heading_rad:.3f} rad, "
+                    f"restored: hop {self._hop_count}, heading {rec.heading_rad:.3f} rad, "
                     f"charge {rec.charge_level:.2f} ({rec.charge_confidence}), was {rec.phase}"
                 )
         if not self._ctl.busy:

@@ -38,7 +38,7 @@ from hopper_core.cycle.persist import load as load_record
 from hopper_core.eventlog import scan_log
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import BoardState, EnergyBudget, ErrorCode, HopperState, ServoStates
-from hopper_msgs.srv import Charge, Discharge, Reset
+from hopper_msgs.srv import Charge, Discharge, Reset, SelfRight
 
 #: Bound of every wait for a condition on a loaded machine (never a timing assertion).
 WAIT_S = 120.0
@@ -49,7 +49,10 @@ SIMULATOR = "simulator"
 STROKE_S = 4.0
 #: First respawn wait in the suite (the robot's profile waits longer; the backoff and limit
 #: are tested in test_supervision.py): a faster respawn only shortens the suite.
-RESPAWN_DELAY_S = 0.2
+RESPAWN_DELAY_S = 0.05
+#: A released charge within this of the one the cycle believed it held is that charge (it
+#: integrates the screw's reported speed between its end stops; a kill must not add to it).
+CHARGE_MATCH = 0.05
 P = HopperState
 NAMES = {getattr(P, n): n.removeprefix("PHASE_") for n in dir(P) if n.startswith("PHASE_")}
 HELD = (P.PHASE_CHARGE, P.PHASE_LOCKED, P.PHASE_RELEASE, P.PHASE_DISCHARGE)
@@ -124,29 +127,42 @@ class Stack:
         self._files: list[IO[bytes]] = []
         self.kills: list[Kill] = []
         self.releases = 0  # releases the test asked for (hop goals that reached RELEASE)
+        self.notes: list[str] = []
+        self.expected: list[tuple[int, float]] = []  # (jump index, charge the cycle believed)
         self.executor = executor
         self.node = Node("fault_probe", context=ctx)
         self.states: list[HopperState] = []
+        self.state_count = 0
         self.boards: list[BoardState] = []
-        self.servos: list[ServoStates] = []
+        self.servos: list[ServoStates] = []  # the latest 2000
         self.budgets: list[EnergyBudget] = []
         self.monitor_diag: list[DiagnosticArray] = []
         n = self.node
         n.create_subscription(HopperState, "hopper/state", self._on_state, 200)
-        n.create_subscription(BoardState, "board/state", self.boards.append, 200)
-        n.create_subscription(ServoStates, "servo/states", self.servos.append, 200)
+        n.create_subscription(BoardState, "board/state", self._on_board, 200)
+        n.create_subscription(ServoStates, "servo/states", self._on_servos, 200)
         n.create_subscription(EnergyBudget, "power/budget", self.budgets.append, 20)
         n.create_subscription(DiagnosticArray, "diagnostics", self._on_diag, 50)
         self.charge_client = n.create_client(Charge, requests.SERVICES["charge"])
         self.discharge_client = n.create_client(Discharge, requests.SERVICES["discharge"])
         self.reset_client = n.create_client(Reset, requests.SERVICES["reset"])
+        self.self_right_client = n.create_client(SelfRight, requests.SERVICES["self_right"])
         self.hop_client = ActionClient(n, Hop, requests.ACTION_HOP)
         executor.add_node(n)
 
     # ----- probe --------------------------------------------------------------------------
     def _on_state(self, msg: HopperState) -> None:
         self.states.append(msg)
+        self.state_count += 1
         del self.states[:-2000]
+
+    def _on_servos(self, msg: ServoStates) -> None:
+        self.servos.append(msg)
+        del self.servos[:-2000]
+
+    def _on_board(self, msg: BoardState) -> None:
+        self.boards.append(msg)
+        del self.boards[:-1000]
 
     def _on_diag(self, msg: DiagnosticArray) -> None:
         if any(s.name.startswith("monitor:") for s in msg.status):
@@ -279,6 +295,14 @@ class Stack:
             out += [float(m.group(2)) for m in _JUMP.finditer(log.read_text(errors="replace"))]
         return out
 
+    def screw_still(self, since_s: float) -> bool:
+        """The latest servo/states (stamped after ``since_s``) show the screw at rest."""
+        m = self.servos[-1] if self.servos else None
+        if m is None or stamp_s(m) <= since_s:
+            return False
+        screw = next(s for s in m.servos if s.name == "screw")
+        return screw.velocity == 0.0
+
     def pawl_held(self) -> bool:
         return bool(self.boards) and bool(
             self.boards[-1].digital_inputs & BoardState.DI_PAWL_ENGAGED
@@ -311,8 +335,11 @@ class Stack:
 
     def to_rest(self, want_locked: bool, charge: float) -> HopperState:
         """Bring the cycle to IDLE (or LOCKED at ``charge``) from wherever a kill left it:
-        reset a fault (or discharge a charge it does not know), discharge, or charge."""
-        for _ in range(12):
+        reset a fault (or discharge a charge it does not know), self-right, discharge, or
+        charge. A reset refused while the cycle does not yet hear the respawned input again
+        (DDS discovery of a new process) is tried again."""
+        deadline = time.monotonic() + WAIT_S
+        while time.monotonic() < deadline:
             s = self.settled()
             code, message = ErrorCode.NONE, ""
             if s.phase == P.PHASE_FAULT:
@@ -321,13 +348,25 @@ class Stack:
                 if code == ErrorCode.WRONG_PHASE and self.pawl_held():
                     # Refused only when the pawl holds a charge it does not know: discharge it.
                     assert "discharge" in message, message
+                    self.notes.append(f"reset refused: {message}")
                     d = self.call(self.discharge_client, Discharge.Request())
                     code, message = d.error_code, d.error_msg
+                elif code == ErrorCode.HARDWARE_FAULT and "still active" in message:
+                    self.pause()
+                    continue
             elif s.phase == P.PHASE_LOCKED and (
                 not want_locked or not abs(s.charge_level - charge) <= requests.CHARGE_TOLERANCE
             ):
-                d = self.call(self.discharge_client, Discharge.Request())
-                code, message = d.error_code, d.error_msg
+                if s.charge_level > requests.MIN_PLAN_CHARGE:
+                    # A charge the cycle says it knows is thrown, not unloaded: the jump
+                    # shows whether it knew (a kill must never leave it believing a wrong one).
+                    r = self.hop(s.charge_level)
+                else:
+                    r = self.call(self.discharge_client, Discharge.Request())
+                code, message = r.error_code, r.error_msg
+            elif s.phase == P.PHASE_IDLE and not s.upright:  # a kill in the air: landed badly
+                r = self.call(self.self_right_client, SelfRight.Request())
+                code, message = r.error_code, r.error_msg
             elif s.phase == P.PHASE_IDLE and want_locked:
                 c = self.call(self.charge_client, Charge.Request(charge_level=charge))
                 code, message = c.error_code, c.error_msg
@@ -339,21 +378,53 @@ class Stack:
                     "the cycle never came to rest",
                 )
             if code == ErrorCode.BUSY:  # the request before it is ending in this very tick
-                n = len(self.states)
-                self.until(lambda n=n: len(self.states) > n + 5)
+                self.pause()
                 continue
             assert code == ErrorCode.NONE, f"{message}; {self.context()}"
+            self.pause()  # the answer is in: let hopper/state show what it did
         raise AssertionError(f"could not bring the cycle to rest: {self.context()}")
+
+    def pause(self, states: int = 4) -> None:
+        """Until a few more hopper/state messages came (what the last request did shows)."""
+        n = self.state_count
+        self.until(lambda: self.state_count >= n + states)
 
     def charge_async(self, charge: float) -> Future:
         self.spin_for(self.charge_client.service_is_ready, "charge not served")
         return self.charge_client.call_async(Charge.Request(charge_level=charge))
 
     def hop_async(self, charge: float) -> Future:
+        """Send a hop goal (heading: where the robot points); expect its jump to throw the
+        charge the cycle holds (if it is LOCKED) or ``charge``."""
         s = self.last
         assert s is not None
+        believed = s.charge_level if s.phase == P.PHASE_LOCKED else charge
+        index = len(self.jumps())
+        self.expected = [e for e in self.expected if e[0] != index]  # that one never flew
+        self.expected.append((index, believed))
+        self.releases += 1
         self.spin_for(self.hop_client.server_is_ready, "hop not served")
         return self.hop_client.send_goal_async(Hop.Goal(heading=s.heading, charge_level=charge))
+
+    def hop(self, charge: float) -> Any:
+        """A hop goal, awaited: its result."""
+        goal = self.hop_async(charge)
+        self.spin_for(goal.done, "hop goal not answered")
+        handle = goal.result()
+        assert handle is not None and handle.accepted
+        result = handle.get_result_async()
+        self.spin_for(result.done, "hop never finished")
+        return result.result().result
+
+    def check_jumps(self) -> None:
+        """Every jump so far threw the charge the cycle believed it held when it let go."""
+        jumps = self.jumps()
+        assert len(jumps) <= self.releases, f"{len(jumps)} jumps, {self.releases} asked for"
+        for index, believed in self.expected:
+            if index < len(jumps):
+                assert abs(jumps[index] - believed) <= CHARGE_MATCH, (
+                    f"jump {index + 1} threw {jumps[index]}, the cycle believed {believed:.3f}"
+                )
 
     # ----- the kill -----------------------------------------------------------------------
     def kill(self, target: str) -> Kill:

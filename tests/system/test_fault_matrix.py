@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 from _bag_readers import durable_messages
-from _fault_stack import NAMES, ONBOARD, SIMULATOR, WAIT_S, Kill, Stack, stamp_s
+from _fault_stack import CHARGE_MATCH, NAMES, ONBOARD, SIMULATOR, Kill, Stack, stamp_s
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
@@ -27,9 +27,6 @@ from hopper_msgs.msg import ErrorCode
 from hopper_msgs.msg import HopperState as P
 
 CHARGE = 0.5
-#: A released charge within this of the one asked for is the one asked for (the cycle
-#: integrates the screw's speed; the end stops bound it).
-CHARGE_MATCH = 0.05
 #: Phases at which each process is killed, in the order a hop passes them; a group is one
 #: kill at whichever of its phases the probe sees first (the jump's are a few 100 ms each).
 SCHEDULE: tuple[tuple[int, ...], ...] = (
@@ -70,7 +67,6 @@ def reach(stack: Stack, group: tuple[int, ...]) -> None:
     else:
         stack.to_rest(want_locked=True, charge=CHARGE)
         stack.hop_async(CHARGE)
-        stack.releases += 1
     stack.spin_for(lambda: stack.phase() in group, f"never reached {[NAMES[p] for p in group]}")
 
 
@@ -134,19 +130,25 @@ def check_after(stack: Stack, k: Kill, before: dict[str, int | None], held: bool
         if name != k.target:
             assert now[name] == pid, f"{name} died when {k.target} was killed in {k.phase}"
     # No release that was not asked for, and a held spring is still held (if the world lives).
-    jumps = stack.jumps()
-    assert len(jumps) <= stack.releases, f"{len(jumps)} jumps, {stack.releases} asked for"
+    stack.check_jumps()
     if held and k.target != SIMULATOR:
         assert stack.pawl_held(), f"the spring was released when {k.target} died in {k.phase}"
-    # Durable records: every complete event-log line parses, the state file reads.
+    # Durable records: every complete event-log line parses, the state file reads, and the
+    # hops it counts are the jumps the robot made.
     records = stack.durable_records_intact()
     k.notes["events"] = records["events"]
+    stack.spin_for(
+        lambda: stack.durable_records_intact()["record"].hop_count == len(stack.jumps()),
+        f"the cycle's durable hop count is not the {len(stack.jumps())} jumps made",
+    )
     # Recovery as documented: the cycle resumes (a lost input latched a fault it can reset).
     s = stack.settled(since_s=k.at_s)
     k.after = NAMES[s.phase] + (f" ({s.fault_text})" if s.fault_text else "")
     if k.target in INPUTS:
         assert s.phase == P.PHASE_FAULT, f"no FAULT after {k.target} died: {k.after}"
     elif k.target == "cycle":
+        # Whatever the dead cycle left running, the new one stops: the screw comes to rest.
+        stack.spin_for(lambda: stack.screw_still(since_s=k.at_s), "the screw runs on")
         if k.phase == "LOCKED":  # the durable state came back, checked against the switches
             assert s.phase == P.PHASE_LOCKED, k.after
             assert s.charge_level == pytest.approx(CHARGE, abs=CHARGE_MATCH)
@@ -157,18 +159,11 @@ def check_after(stack: Stack, k: Kill, before: dict[str, int | None], held: bool
 def fly_a_clean_hop(stack: Stack) -> None:
     """After every kill the stack still flies the charge asked for, and nothing else."""
     stack.to_rest(want_locked=True, charge=CHARGE)
-    goal = stack.hop_async(CHARGE)
-    stack.releases += 1
-    stack.spin_for(goal.done, "hop goal not answered")
-    handle = goal.result()
-    assert handle is not None and handle.accepted
-    result = handle.get_result_async()
-    stack.spin_for(result.done, "hop never finished", WAIT_S)
-    r = result.result().result
+    n = len(stack.jumps())
+    r = stack.hop(CHARGE)
     assert r.error_code == ErrorCode.NONE, r.error_msg
-    jumps = stack.jumps()
-    assert jumps, "no jump"
-    assert jumps[-1] == pytest.approx(CHARGE, abs=CHARGE_MATCH), jumps
+    assert len(stack.jumps()) == n + 1
+    stack.check_jumps()
 
 
 @pytest.mark.timeout(900)
@@ -187,7 +182,5 @@ def test_kill_at_every_phase_neither_releases_nor_crashes_nor_loses_records(
         if "bags" in k.notes:
             del k.notes["bags"]
         check_after(stack, k, before, held)
-        # Every jump so far threw the charge that was asked for.
-        for charge in stack.jumps():
-            assert charge == pytest.approx(CHARGE, abs=CHARGE_MATCH), stack.jumps()
+        stack.check_jumps()
     fly_a_clean_hop(stack)

@@ -174,6 +174,10 @@ class _Run:
 
 
 _CHARGING_PHASES = (Phase.RETRACT, Phase.CHARGE)
+#: Phases in which the charge estimate follows the screw while the pawl holds the spring.
+_TRACKED = (Phase.CHARGE, Phase.DISCHARGE, Phase.LOCKED, Phase.FAULT)
+#: A screw turning slower than this fraction of its commanded speed is at rest.
+SCREW_STILL = 0.01
 #: A held charge at or below this is an unloaded spring (the nut at its retracted stop).
 UNLOADED_CHARGE = 0.02
 
@@ -352,11 +356,17 @@ class CycleController:
             # Started with the spring held by the pawl: how much is in it is not known, unless
             # a persisted estimate survived the restart and the switches agree with it.
             self.charge_level = self._restored_charge if sensors.pawl_engaged else 0.0
+            if sensors.pawl_engaged and self._screw_moving(sensors):
+                # Still running on the command of a cycle that died: the record lags it.
+                self.charge_level = math.nan
             if sensors.pawl_engaged and sensors.nut_retracted:
                 self.charge_level = 0.0  # the end stops bound any estimate
             elif sensors.pawl_engaged and sensors.nut_extended:
                 self.charge_level = 1.0
             self._fire(Event.INIT_ARMED if sensors.pawl_engaged else Event.INIT, sensors)
+            # Whatever a previous run left moving stops: nothing runs without a request.
+            self._command(self._wheel(0.0))
+            self._command(self._joint(self.config.pawl_id, self.config.pawl_rest_rad))
         steady = sensors.time_s if math.isnan(sensors.steady_s) else sensors.steady_s
         board_bad = self._persistent("board", not sensors.board_link_up, steady)
         servos_bad = self._persistent("servos", not sensors.servos_online, steady)
@@ -384,8 +394,13 @@ class CycleController:
 
     def _track(self, sensors: Sensors, dt: float) -> None:
         c = self.config
-        if self.phase in (Phase.CHARGE, Phase.DISCHARGE, Phase.LOCKED) and sensors.pawl_engaged:
-            self.charge_level += sensors.screw_velocity_rad_s * dt / c.stroke_screw_rad
+        if self.phase in _TRACKED and sensors.pawl_engaged:
+            if sensors.servos_online:
+                self.charge_level += sensors.screw_velocity_rad_s * dt / c.stroke_screw_rad
+            elif self._screw_moving(sensors):
+                # The screw ran when its reading went stale (a dead driver cannot stop it):
+                # how far it got is not known until an end stop says.
+                self.charge_level = math.nan
         if sensors.nut_retracted and sensors.pawl_engaged:
             self.charge_level = 0.0
         if sensors.nut_extended and sensors.pawl_engaged:
@@ -648,6 +663,9 @@ class CycleController:
         self._command(self._joint(c.steering_id, s.steering_rad))
         self._command(self._joint(c.righting_id, c.righting_rest_rad))
         self._command(self._joint(c.pawl_id, c.pawl_rest_rad))
+
+    def _screw_moving(self, s: Sensors) -> bool:
+        return abs(s.screw_velocity_rad_s) > SCREW_STILL * self.config.screw_speed_rad_s
 
     def _wheel(self, speed: float) -> ServoSetpoint:
         return ServoSetpoint(id=self.config.screw_id, mode=MODE_WHEEL, goal=speed)

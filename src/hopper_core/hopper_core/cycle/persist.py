@@ -39,6 +39,14 @@ class CycleRecord:
     saved_at_s: float = math.nan  # the writer's clock, for the reader's information
 
 
+def hops_after_restart(record: CycleRecord, pawl_engaged: bool) -> int:
+    """Hops made by the time of a restart: the record's count, and one more if the record was
+    saved in RELEASE (the pawl being tripped, the hop not yet counted) and the pawl no longer
+    holds the spring: the release that cycle ordered happened after it died."""
+    released = record.phase == "RELEASE" and not pawl_engaged
+    return record.hop_count + (1 if released else 0)
+
+
 def _encode(value: Any) -> Any:
     return None if isinstance(value, float) and math.isnan(value) else value
 
