@@ -51,7 +51,7 @@ from hopper_core.cycle import (
 from hopper_core.cycle.machine import ErrorCode as CoreErrorCode
 from hopper_core.cycle.machine import FaultCode
 from hopper_core.cycle.odometry import HopOdometry, Pose2D
-from hopper_core.cycle.persist import CycleRecord, hops_after_restart
+from hopper_core.cycle.persist import CycleRecord, UnseenRelease, hops_after_restart
 from hopper_core.cycle.persist import load as load_record
 from hopper_core.cycle.persist import save as save_record
 from hopper_core.dynamics import HopResult, ballistic
@@ -220,6 +220,7 @@ class CycleNode(Node):
                 self.get_logger().error(f"event log not opened: {e}")
         self._energy_ok = True
         self._hop_count = self._record.hop_count if self._record is not None else 0
+        self._unseen_release = UnseenRelease()
         self._prediction: Future[HopResult] | None = None
         self._prediction_run = 0
         self._predicted: HopResult | None = None
@@ -495,10 +496,21 @@ class CycleNode(Node):
         if self._ctl.phase is Phase.TAKEOFF and self._predicted is not None:
             self._hop_count += 1
             self._predicted = None
+        self._count_unseen_release(sensors)
         self._note_phase()
         self._resolve_waiters()
         self._publish_state(force=False)
         self._persist()
+
+    def _count_unseen_release(self, sensors: Sensors) -> None:
+        """A release ordered before a fault hid its TAKEOFF is a hop once the pawl shows free."""
+        if self._unseen_release.update(
+            self._ctl.phase.name, sensors.pawl_engaged, sensors.board_link_up
+        ):
+            self._hop_count += 1
+            self.get_logger().warning(
+                f"hop {self._hop_count}: the release ordered before the fault happened"
+            )
 
     def _persist(self) -> None:
         """Write the durable state when something in it changed (atomically, see persist)."""

@@ -19,7 +19,13 @@ from hopper_core.cycle import (
     Sensors,
     TransitionRefusedError,
 )
-from hopper_core.cycle.persist import CycleRecord, load, save
+from hopper_core.cycle.persist import (
+    CycleRecord,
+    UnseenRelease,
+    hops_after_restart,
+    load,
+    save,
+)
 from hopper_core.errors import ConfigError
 from hopper_core.params import load_params
 from hopper_core.world import nut_stroke_m
@@ -143,3 +149,88 @@ def test_durable_state_round_trips_with_unknowns(tmp_path: Path) -> None:
     path.write_text("{not json")
     with pytest.raises(ConfigError, match="unreadable"):
         load(path)
+
+
+# ----- found by the fault suite (tests/system/test_fault_matrix.py) --------------------------
+def test_a_restarted_cycle_stops_what_its_predecessor_left_moving() -> None:
+    """A cycle killed in CHARGE left the screw turning; its successor stops it at start-up
+    (and puts the pawl servo to rest) instead of letting it run to the end stop."""
+    ctl = controller()
+    ctl.restore(0.3, 0.0, pawl_engaged=True, nut_retracted=False)
+    running = ctl.config.screw_speed_rad_s
+    out = ctl.update(sensors(pawl_engaged=True, nut_extended=False, screw_velocity_rad_s=running))
+    c = ctl.config
+    assert ctl.phase is Phase.LOCKED and not ctl.busy
+    assert {(sp.id, sp.goal) for sp in out} >= {
+        (c.screw_id, 0.0),
+        (c.pawl_id, c.pawl_rest_rad),
+    }
+    # The record lags a screw that was still running: the charge is unknown, not 0.3 ...
+    assert math.isnan(ctl.charge_level)
+    with pytest.raises(TransitionRefusedError, match="unknown level"):
+        ctl.internal_fault("x")
+        ctl.reset(sensors(pawl_engaged=True, nut_extended=False))
+    # ... until an end stop says.
+    ctl.update(sensors(1.0, pawl_engaged=True, nut_extended=True))
+    assert ctl.charge_level == 1.0
+
+
+def test_a_held_charge_becomes_unknown_when_the_screw_runs_unseen() -> None:
+    """The servo driver killed in CHARGE: the screw runs on while its reading is stale, so the
+    estimate cannot be believed after a reset (it once resumed LOCKED 0.4 below the truth)."""
+    ctl = controller()
+    held = dict(pawl_engaged=True, nut_extended=False)
+    ctl.update(sensors(0.0, **held))
+    ctl.charge_level = 0.3
+    speed = ctl.config.screw_speed_rad_s
+    ctl.update(sensors(0.1, servos_online=False, screw_velocity_rad_s=speed, **held))
+    assert math.isnan(ctl.charge_level)
+    # A screw at rest while its reading is stale has not moved: the charge stays known.
+    ctl = controller()
+    ctl.update(sensors(0.0, **held))
+    ctl.charge_level = 0.3
+    for t in (0.1, 0.2, 0.3):
+        ctl.update(sensors(t, servos_online=False, steady_s=t, **held))
+    assert ctl.phase is Phase.FAULT and ctl.charge_level == pytest.approx(0.3)
+    assert ctl.reset(sensors(0.4, **held)) is Phase.LOCKED
+
+
+def test_the_charge_follows_the_screw_in_fault() -> None:
+    ctl = controller()
+    held = dict(pawl_engaged=True, nut_extended=False)
+    ctl.update(sensors(0.0, **held))
+    ctl.charge_level = 0.3
+    ctl.internal_fault("x")
+    speed = ctl.config.screw_speed_rad_s
+    ctl.update(sensors(0.0, screw_velocity_rad_s=speed, **held))
+    ctl.update(sensors(0.5, screw_velocity_rad_s=speed, **held))
+    assert ctl.charge_level == pytest.approx(0.3 + speed * 0.5 / ctl.config.stroke_screw_rad)
+
+
+def test_a_release_ordered_before_a_restart_is_counted() -> None:
+    released = CycleRecord("RELEASE", 0.5, "integrated", 3, 0.0)
+    assert hops_after_restart(released, pawl_engaged=False) == 4  # the spring went
+    assert hops_after_restart(released, pawl_engaged=True) == 3  # the pawl still holds it
+    for phase in ("LOCKED", "TAKEOFF", "FLIGHT", "IDLE"):  # TAKEOFF counted it already
+        assert hops_after_restart(CycleRecord(phase, 0.0, "integrated", 3, 0.0), False) == 3
+
+
+def test_a_release_hidden_by_a_fault_is_counted_once_the_pawl_shows_free() -> None:
+    """board_link killed in RELEASE: the spring went as ordered, the cycle faulted before it
+    saw TAKEOFF; the hop counts once the respawned link reports the pawl free."""
+    watch = UnseenRelease()
+    assert not watch.update("RELEASE", pawl_engaged=True, board_live=True)
+    assert not watch.update("FAULT", pawl_engaged=True, board_live=False)  # link dead
+    assert watch.update("FAULT", pawl_engaged=False, board_live=True)  # back: pawl free
+    assert not watch.update("FAULT", pawl_engaged=False, board_live=True)  # once
+    # TAKEOFF seen: the node counted it already.
+    watch = UnseenRelease()
+    watch.update("RELEASE", True, True)
+    assert not watch.update("TAKEOFF", False, True)
+    assert not watch.update("FLIGHT", False, True)
+    # The pawl never tripped: reset resumes LOCKED, no hop.
+    watch = UnseenRelease()
+    watch.update("RELEASE", True, True)
+    assert not watch.update("FAULT", True, True)
+    assert not watch.update("LOCKED", True, True)
+    assert not watch.update("IDLE", False, True)

@@ -380,6 +380,10 @@ class Stack:
             if code == ErrorCode.BUSY:  # the request before it is ending in this very tick
                 self.pause()
                 continue
+            if code == ErrorCode.ENERGY_LOW:  # the budget is unknown after an outage, for now
+                self.notes.append(message)
+                self.pause(20)
+                continue
             assert code == ErrorCode.NONE, f"{message}; {self.context()}"
             self.pause()  # the answer is in: let hopper/state show what it did
         raise AssertionError(f"could not bring the cycle to rest: {self.context()}")

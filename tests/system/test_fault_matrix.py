@@ -55,19 +55,28 @@ def stack(
 
 
 def reach(stack: Stack, group: tuple[int, ...]) -> None:
-    """Bring the robot to the first phase of ``group`` (a request running towards it)."""
+    """Bring the robot to the first phase of ``group`` (a request running towards it). A
+    request refused at once (the energy budget still unknown after an outage) is sent again."""
     first = group[0]
-    if first == P.PHASE_IDLE:
-        stack.to_rest(want_locked=False, charge=CHARGE)
-    elif first in (P.PHASE_RETRACT, P.PHASE_CHARGE):
-        stack.to_rest(want_locked=False, charge=CHARGE)
-        stack.charge_async(CHARGE)
-    elif first == P.PHASE_LOCKED:
-        stack.to_rest(want_locked=True, charge=CHARGE)
-    else:
-        stack.to_rest(want_locked=True, charge=CHARGE)
-        stack.hop_async(CHARGE)
-    stack.spin_for(lambda: stack.phase() in group, f"never reached {[NAMES[p] for p in group]}")
+    for _ in range(20):
+        stack.to_rest(want_locked=first >= P.PHASE_LOCKED, charge=CHARGE)
+        if first in (P.PHASE_IDLE, P.PHASE_LOCKED):
+            return
+        if first in (P.PHASE_RETRACT, P.PHASE_CHARGE):
+            answer = stack.charge_async(CHARGE)
+        else:
+            goal = stack.hop_async(CHARGE)
+            stack.spin_for(goal.done, "hop goal not answered")
+            answer = goal.result().get_result_async()
+        stack.spin_for(
+            lambda answer=answer: stack.phase() in group or answer.done(),
+            f"never reached {[NAMES[p] for p in group]}",
+        )
+        if stack.phase() in group:
+            return
+        stack.notes.append(f"refused: {answer.result()}")
+        stack.pause(20)
+    raise AssertionError(f"never reached {[NAMES[p] for p in group]}: {stack.notes[-3:]}")
 
 
 def back(stack: Stack, k: Kill) -> None:

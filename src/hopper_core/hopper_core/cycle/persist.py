@@ -47,6 +47,29 @@ def hops_after_restart(record: CycleRecord, pawl_engaged: bool) -> int:
     return record.hop_count + (1 if released else 0)
 
 
+@dataclass
+class UnseenRelease:
+    """A release the cycle ordered (RELEASE) but lost sight of before TAKEOFF counted it (the
+    board's input died and a fault latched meanwhile): :meth:`update` says, once per release,
+    when a live board report shows the pawl free (the hop happened). One that shows the pawl
+    still engaged when the cycle is back in a phase of its own never happened."""
+
+    pending: bool = False
+
+    def update(self, phase: str, pawl_engaged: bool, board_live: bool) -> bool:
+        """True exactly when an unseen release is found to have happened (count the hop)."""
+        if phase == "RELEASE":
+            self.pending = True
+        elif phase == "TAKEOFF" or not self.pending:
+            self.pending = False  # TAKEOFF counts the hop itself
+        elif board_live and not pawl_engaged:
+            self.pending = False
+            return True
+        elif phase != "FAULT":
+            self.pending = False  # reset to LOCKED: the pawl held, no hop
+        return False
+
+
 def _encode(value: Any) -> Any:
     return None if isinstance(value, float) and math.isnan(value) else value
 
