@@ -9,12 +9,18 @@ nodes:
     package: hopper_control
     executable: servo_driver
     class: hopper_control.servo_driver:ServoDriverNode
-    required: true          # no servo bus, no robot: the launcher stops the rest
+    required: true          # no servo bus, no robot: once its respawns are spent, the rest stops
+    respawn: true           # a killed driver comes back, frees the servos and reopens the bus
+    respawn_delay_s: 1.0
+    respawn_max: 5
   - name: board_link
     package: hopper_control
     executable: board_link
     class: hopper_control.board_link:BoardLinkNode
     required: true
+    respawn: true
+    respawn_delay_s: 1.0
+    respawn_max: 5
   - name: monitor
     package: hopper_control
     executable: monitor

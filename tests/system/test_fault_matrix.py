@@ -14,6 +14,7 @@ for. The figures (recovery time, data lost) are printed per kill.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -37,6 +38,9 @@ SCHEDULE: tuple[tuple[int, ...], ...] = (
     (P.PHASE_RELEASE, P.PHASE_TAKEOFF, P.PHASE_FLIGHT),
     (P.PHASE_LANDING, P.PHASE_SELF_RIGHTING),
 )
+#: What each stack kills: one process, or the three outside the control loop together (their
+#: deaths change nothing the cycle acts on; one stack for them keeps the suite short).
+TARGETS = ("cycle", "servo_driver", "board_link", "monitor+power_monitor+recorder", SIMULATOR)
 #: Processes whose death takes an input of the cycle away: it must FAULT, then reset.
 INPUTS = ("servo_driver", "board_link", SIMULATOR)
 
@@ -84,6 +88,8 @@ def back(stack: Stack, k: Kill) -> None:
     t = k.at_s
     if k.target == SIMULATOR:
         stack.start_sim()  # behind the same links: the drivers must reopen them
+        t = time.time()  # its recovery: from ready to both drivers connected again
+        k.notes["restarted_after_s"] = round(t - k.at_s, 2)
     if k.target in ("servo_driver", SIMULATOR):
         stack.spin_for(
             lambda: any(stamp_s(m) > t and all(s.online for s in m.servos) for m in stack.servos),
@@ -110,59 +116,70 @@ def back(stack: Stack, k: Kill) -> None:
         k.back_s = min(stamp_s(m) for m in stack.monitor_diag if stamp_s(m) > t)
     if k.target == "recorder":
         recorder_back(stack, k)
+    if k.target == SIMULATOR:
+        k.back_s -= t - k.at_s  # recovery_s = reconnection after the restart
 
 
 def recorder_back(stack: Stack, k: Kill) -> None:
     """The cut bag keeps its complete chunks (data lost = the kill minus its last durable
-    message); the respawned recorder writes a new bag next to it."""
-    bags_before = k.notes.pop("bags")
+    message, or minus its opening if not one chunk was complete); the respawned recorder
+    writes a new bag beside it."""
+    before = k.notes.pop("bags")
+
+    def new_bags() -> list[Path]:
+        return [b for b in stack.bags.glob("*.mcap") if b not in before]
+
     stack.spin_for(
-        lambda: (
-            len(list(stack.bags.glob("*.mcap"))) > len(bags_before)
-            and all(durable_messages(b) for b in stack.bags.glob("*.mcap"))
-        ),
+        lambda: any(durable_messages(b) for b in new_bags()),
         "the respawned recorder wrote no bag beside the cut one",
     )
-    cut = max(bags_before, key=lambda b: b.stat().st_mtime)
+    k.back_s = min(m.log_time for b in new_bags() for m in durable_messages(b)) * 1e-9
+    if not before:  # killed before its first message: nothing was recorded to lose
+        return
+    cut = max(before, key=lambda b: b.stat().st_mtime)
     kept = durable_messages(cut)
-    new = [b for b in stack.bags.glob("*.mcap") if b not in bags_before]
-    first_new = min(m.log_time for b in new for m in durable_messages(b)) * 1e-9
-    k.back_s = first_new
-    k.notes["lost_s"] = round(k.at_s - max(m.log_time for m in kept) * 1e-9, 2)
+    last = max(m.log_time for m in kept) * 1e-9 if kept else cut.stat().st_mtime
+    k.notes["lost_s"] = round(k.at_s - last, 2)
     k.notes["cut_bag_messages"] = len(kept)
 
 
-def check_after(stack: Stack, k: Kill, before: dict[str, int | None], held: bool) -> None:
+def check_after(stack: Stack, kills: list[Kill], before: dict[str, int | None], held: bool) -> None:
+    killed = {k.target for k in kills}
+    what = f"{'+'.join(sorted(killed))} killed in {kills[0].phase}"
     # No crash of another process: every other one is the process that ran before the kill.
     now = stack.pids()
     for name, pid in before.items():
-        if name != k.target:
-            assert now[name] == pid, f"{name} died when {k.target} was killed in {k.phase}"
+        if name not in killed:
+            assert now[name] == pid, f"{name} died when {what}"
     # No release that was not asked for, and a held spring is still held (if the world lives).
     stack.check_jumps()
-    if held and k.target != SIMULATOR:
-        assert stack.pawl_held(), f"the spring was released when {k.target} died in {k.phase}"
+    if held and SIMULATOR not in killed:
+        assert stack.pawl_held(), f"the spring was released when {what}"
     # Durable records: every complete event-log line parses, the state file reads, and the
     # hops it counts are the jumps the robot made.
     records = stack.durable_records_intact()
-    k.notes["events"] = records["events"]
-    stack.spin_for(
-        lambda: stack.durable_records_intact()["record"].hop_count == len(stack.jumps()),
-        f"the cycle's durable hop count is not the {len(stack.jumps())} jumps made",
-    )
+    kills[0].notes["events"] = records["events"]
+    if SIMULATOR not in killed:  # a restarted simulator is a new robot: its jumps start anew
+        stack.spin_for(
+            lambda: stack.durable_records_intact()["record"].hop_count == len(stack.jumps()),
+            f"the cycle's durable hop count is not the {len(stack.jumps())} jumps made",
+        )
     # Recovery as documented: the cycle resumes (a lost input latched a fault it can reset).
-    s = stack.settled(since_s=k.at_s)
-    k.after = NAMES[s.phase] + (f" ({s.fault_text})" if s.fault_text else "")
-    if k.target in INPUTS:
-        assert s.phase == P.PHASE_FAULT, f"no FAULT after {k.target} died: {k.after}"
-    elif k.target == "cycle":
+    at = min(k.at_s for k in kills)
+    s = stack.settled(since_s=at)
+    after = NAMES[s.phase] + (f" ({s.fault_text})" if s.fault_text else "")
+    for k in kills:
+        k.after = after
+    if killed & set(INPUTS):
+        assert s.phase == P.PHASE_FAULT, f"no FAULT when {what}: {after}"
+    elif "cycle" in killed:
         # Whatever the dead cycle left running, the new one stops: the screw comes to rest.
-        stack.spin_for(lambda: stack.screw_still(since_s=k.at_s), "the screw runs on")
-        if k.phase == "LOCKED":  # the durable state came back, checked against the switches
-            assert s.phase == P.PHASE_LOCKED, k.after
+        stack.spin_for(lambda: stack.screw_still(since_s=at), "the screw runs on")
+        if kills[0].phase == "LOCKED":  # the durable state came back, checked by the switches
+            assert s.phase == P.PHASE_LOCKED, after
             assert s.charge_level == pytest.approx(CHARGE, abs=CHARGE_MATCH)
     else:  # monitors and the recorder are not in the control loop: nothing faults
-        assert s.fault_code == P.FAULT_NONE, k.after
+        assert s.fault_code == P.FAULT_NONE, after
 
 
 def fly_a_clean_hop(stack: Stack) -> None:
@@ -176,7 +193,7 @@ def fly_a_clean_hop(stack: Stack) -> None:
 
 
 @pytest.mark.timeout(900)
-@pytest.mark.parametrize("target", [*ONBOARD, SIMULATOR])
+@pytest.mark.parametrize("target", TARGETS)
 def test_kill_at_every_phase_neither_releases_nor_crashes_nor_loses_records(
     stack: Stack, target: str
 ) -> None:
@@ -185,11 +202,14 @@ def test_kill_at_every_phase_neither_releases_nor_crashes_nor_loses_records(
         before = stack.pids()
         held = stack.phase() in (P.PHASE_CHARGE, P.PHASE_LOCKED) and stack.pawl_held()
         bags = list(stack.bags.glob("*.mcap"))
-        k = stack.kill(target)
-        k.notes["bags"] = bags
-        back(stack, k)
-        if "bags" in k.notes:
-            del k.notes["bags"]
-        check_after(stack, k, before, held)
-        stack.check_jumps()
+        kills = [stack.kill(name) for name in target.split("+")]
+        for k in kills:
+            k.notes["bags"] = bags
+            back(stack, k)
+            k.notes.pop("bags", None)
+        check_after(stack, kills, before, held)
     fly_a_clean_hop(stack)
+
+
+def test_the_matrix_kills_every_onboard_node_and_the_simulator() -> None:
+    assert sorted("+".join(TARGETS).split("+")) == sorted((*ONBOARD, SIMULATOR))

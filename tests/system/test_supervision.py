@@ -198,6 +198,8 @@ def test_respawn_keys_are_read_and_checked(tmp_path: Path) -> None:
 
 def test_the_robot_profile_respawns_its_onboard_nodes() -> None:
     nodes = {n.name: n for n in load_profile("robot").nodes}
-    for name in ("cycle", "power_monitor", "monitor"):
+    for name in ("servo_driver", "board_link", "cycle", "power_monitor", "monitor"):
         assert nodes[name].respawn and nodes[name].respawn_max > 0, name
-    assert not nodes["servo_driver"].respawn  # required: its death stops the robot
+    # A driver killed in CHARGE left the screw turning with the stack stopped (required, no
+    # respawn); now it comes back, and only a driver that keeps dying stops the robot.
+    assert nodes["servo_driver"].required and nodes["board_link"].required
