@@ -73,14 +73,22 @@ def reach(stack: Stack, group: tuple[int, ...]) -> None:
             stack.spin_for(goal.done, "hop goal not answered")
             answer = goal.result().get_result_async()
         stack.spin_for(
-            lambda answer=answer: stack.phase() in group or answer.done(),
+            lambda answer=answer: arrived(stack, group) or answer.done(),
             f"never reached {[NAMES[p] for p in group]}",
         )
-        if stack.phase() in group:
+        if arrived(stack, group):
             return
         stack.notes.append(f"refused: {answer.result()}")
         stack.pause(20)
     raise AssertionError(f"never reached {[NAMES[p] for p in group]}: {stack.notes[-3:]}")
+
+
+def arrived(stack: Stack, group: tuple[int, ...]) -> bool:
+    """In ``group``; in CHARGE, half way (a kill then leaves a charge worth knowing)."""
+    s = stack.last
+    if s is None or s.phase not in group:
+        return False
+    return s.phase != P.PHASE_CHARGE or s.charge_level >= CHARGE / 2
 
 
 def back(stack: Stack, k: Kill) -> None:
