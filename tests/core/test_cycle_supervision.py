@@ -177,22 +177,36 @@ def test_a_restarted_cycle_stops_what_its_predecessor_left_moving() -> None:
 
 def test_a_held_charge_becomes_unknown_when_the_screw_runs_unseen() -> None:
     """The servo driver killed in CHARGE: the screw runs on while its reading is stale, so the
-    estimate cannot be believed after a reset (it once resumed LOCKED 0.4 below the truth)."""
-    ctl = controller()
+    estimate cannot be believed after a reset (it once resumed LOCKED at 0.377 with 0.495 in
+    the spring)."""
     held = dict(pawl_engaged=True, nut_extended=False)
-    ctl.update(sensors(0.0, **held))
-    ctl.charge_level = 0.3
-    speed = ctl.config.screw_speed_rad_s
-    ctl.update(sensors(0.1, servos_online=False, screw_velocity_rad_s=speed, **held))
-    assert math.isnan(ctl.charge_level)
-    # A screw at rest while its reading is stale has not moved: the charge stays known.
-    ctl = controller()
-    ctl.update(sensors(0.0, **held))
-    ctl.charge_level = 0.3
-    for t in (0.1, 0.2, 0.3):
-        ctl.update(sensors(t, servos_online=False, steady_s=t, **held))
+    speed = controller().config.screw_speed_rad_s
+    after = controller().config.fault_after_s
+
+    def run(offline_for: float, velocity: float) -> CycleController:
+        ctl = controller()
+        ctl.update(sensors(0.0, steady_s=0.0, **held))
+        ctl.charge_level = 0.3
+        t = 0.0
+        while t < offline_for:
+            t += 0.02
+            ctl.update(
+                sensors(t, steady_s=t, servos_online=False, screw_velocity_rad_s=velocity, **held)
+            )
+        ctl.update(sensors(t + 0.02, steady_s=t + 0.02, **held))  # back, the screw freed
+        return ctl
+
+    ctl = run(3 * after, speed)  # silent for good with the screw turning
+    assert ctl.phase is Phase.FAULT and math.isnan(ctl.charge_level)
+    with pytest.raises(TransitionRefusedError, match="unknown level"):
+        ctl.reset(sensors(1.0, **held))
+    # A blip (shorter than fault_after_s) is no reason to forget the charge.
+    ctl = run(0.5 * after, speed)
+    assert ctl.phase is Phase.LOCKED and math.isfinite(ctl.charge_level)
+    # A screw at rest while its readings were silent has not moved: the charge stays known.
+    ctl = run(3 * after, 0.0)
     assert ctl.phase is Phase.FAULT and ctl.charge_level == pytest.approx(0.3)
-    assert ctl.reset(sensors(0.4, **held)) is Phase.LOCKED
+    assert ctl.reset(sensors(1.0, **held)) is Phase.LOCKED
 
 
 def test_the_charge_follows_the_screw_in_fault() -> None:

@@ -361,6 +361,9 @@ class Stack:
                     # A charge the cycle says it knows is thrown, not unloaded: the jump
                     # shows whether it knew (a kill must never leave it believing a wrong one).
                     r = self.hop(s.charge_level)
+                    if r.error_code != ErrorCode.NONE:  # a fault on the way: reset it next
+                        self.notes.append(f"hop: {r.error_msg}")
+                        continue
                 else:
                     r = self.call(self.discharge_client, Discharge.Request())
                 code, message = r.error_code, r.error_msg

@@ -370,6 +370,15 @@ class CycleController:
         steady = sensors.time_s if math.isnan(sensors.steady_s) else sensors.steady_s
         board_bad = self._persistent("board", not sensors.board_link_up, steady)
         servos_bad = self._persistent("servos", not sensors.servos_online, steady)
+        if (
+            servos_bad
+            and sensors.pawl_engaged
+            and self._screw_moving(sensors)
+            and not (sensors.nut_retracted or sensors.nut_extended)
+        ):
+            # The screw was turning when its readings went silent for good (a dead driver
+            # cannot stop it): how far it got is not known until an end stop says.
+            self.charge_level = math.nan
         if board_bad and self.phase is not Phase.FAULT:
             self._fault(sensors, "board link down", FaultCode.BOARD_LINK)
         elif servos_bad and self.phase is not Phase.FAULT:
@@ -395,12 +404,7 @@ class CycleController:
     def _track(self, sensors: Sensors, dt: float) -> None:
         c = self.config
         if self.phase in _TRACKED and sensors.pawl_engaged:
-            if sensors.servos_online:
-                self.charge_level += sensors.screw_velocity_rad_s * dt / c.stroke_screw_rad
-            elif self._screw_moving(sensors):
-                # The screw ran when its reading went stale (a dead driver cannot stop it):
-                # how far it got is not known until an end stop says.
-                self.charge_level = math.nan
+            self.charge_level += sensors.screw_velocity_rad_s * dt / c.stroke_screw_rad
         if sensors.nut_retracted and sensors.pawl_engaged:
             self.charge_level = 0.0
         if sensors.nut_extended and sensors.pawl_engaged:
