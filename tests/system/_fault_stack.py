@@ -50,6 +50,8 @@ STROKE_S = 4.0
 #: First respawn wait in the suite (the robot's profile waits longer; the backoff and limit
 #: are tested in test_supervision.py): a faster respawn only shortens the suite.
 RESPAWN_DELAY_S = 0.05
+#: The cycle's settle time after touchdown in the suite, s (see start_launcher).
+SETTLE_S = 2.0
 #: A released charge within this of the one the cycle believed it held is that charge (it
 #: integrates the screw's reported speed between its end stops; a kill must not add to it).
 CHARGE_MATCH = 0.05
@@ -233,6 +235,9 @@ class Stack:
             "cycle.event_log": str(self.events),
             "recorder.output_dir": str(self.bags),
             **{f"{n}.servo_table": self.table for n in ("servo_driver", "cycle", "monitor")},
+            # At rest after touchdown for longer than the robot's 0.5 s: the probe, on a loaded
+            # machine, must see LANDING to kill in it.
+            "cycle.settle_s": SETTLE_S,
         }
         doc = yaml.safe_load(profile.read_text())
         doc["parameters"] = params
