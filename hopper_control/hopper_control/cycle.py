@@ -41,6 +41,7 @@ from hopper_core.cycle import (
     Operation,
     Outcome,
     Phase,
+    ScrewTurn,
     Sensors,
     StartupGate,
     StartupState,
@@ -194,6 +195,7 @@ class CycleNode(Node):
         self._fault_logged = False
         self._refusals_logged: set[str] = set()
         self._stale_after_s = float(p["sensor_timeout_s"])
+        self._screw_turn = ScrewTurn(max_gap_s=self._stale_after_s)
         self._board_seen_s = -math.inf
         self._servos_seen_s = -math.inf
         # Freshness is judged on the steady clock: a dead /clock must not freeze the judgement.
@@ -310,10 +312,14 @@ class CycleNode(Node):
         self._board_seen_steady = self._steady_s()
 
     def _on_servos(self, msg: ServoStates) -> None:
-        verdict = check_servo_readings(self._table, [servo_reading(s) for s in msg.servos])
+        readings = [servo_reading(s) for s in msg.servos]
+        verdict = check_servo_readings(self._table, readings)
         if not verdict:
             self._drop("servo/states", verdict.reason)
             return
+        for r in readings:  # the charge follows the screw over its readings' own stamps
+            if r.id == self._ctl.config.screw_id and r.online:
+                self._screw_turn.add(r.stamp, r.velocity)
         self._servos = msg
         self._servos_seen_s = self._now_s()
         self._servos_seen_steady = self._steady_s()
@@ -367,6 +373,7 @@ class CycleNode(Node):
             deadman=self._teleop.deadman(steady),
             energy_ok=self._energy_ok,
             steady_s=steady,
+            screw_turned_rad=self._screw_turn.total_rad,
         )
 
     # ----- the loop -------------------------------------------------------------------------

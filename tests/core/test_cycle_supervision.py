@@ -16,6 +16,7 @@ from hopper_core.cycle import (
     FaultCode,
     Operation,
     Phase,
+    ScrewTurn,
     Sensors,
     TransitionRefusedError,
 )
@@ -248,3 +249,30 @@ def test_a_release_hidden_by_a_fault_is_counted_once_the_pawl_shows_free() -> No
     assert not watch.update("FAULT", True, True)
     assert not watch.update("LOCKED", True, True)
     assert not watch.update("IDLE", False, True)
+
+
+def test_a_late_tick_does_not_stretch_the_last_screw_speed() -> None:
+    """Found under load: the cycle's tick came 1.3 s late just after LOCKED and integrated the
+    charging speed it last heard over the whole wait (0.50 believed 0.78, 0.525 thrown). The
+    charge follows the screw's readings over their own stamps instead."""
+    ctl = controller()
+    held = dict(pawl_engaged=True, nut_extended=False)
+    speed = ctl.config.screw_speed_rad_s
+    turn = ScrewTurn(max_gap_s=0.4)
+    turn.add(0.00, speed)
+    ctl.update(sensors(0.0, screw_turned_rad=turn.total_rad, **held))
+    ctl.charge_level = 0.5
+    turn.add(0.02, 0.0)  # stopped at the lock
+    ctl.update(sensors(0.02, screw_turned_rad=turn.total_rad, **held))
+    turn.add(0.04, 0.0)
+    # The next tick comes 1.3 s late; the latest reading it heard still says "charging".
+    ctl.update(sensors(1.34, screw_velocity_rad_s=speed, screw_turned_rad=turn.total_rad, **held))
+    expected = 0.5 + 0.5 * speed * 0.02 / ctl.config.stroke_screw_rad  # the ramp down only
+    assert ctl.charge_level == pytest.approx(expected)
+    # Readings: repeated, out of order, not finite, or across a silence are not integrated.
+    turn = ScrewTurn(max_gap_s=0.4)
+    for stamp, v in ((1.0, 2.0), (1.0, 2.0), (0.9, 5.0), (1.1, math.nan), (2.0, 2.0)):
+        turn.add(stamp, v)
+    assert turn.total_rad == 0.0
+    turn.add(2.1, 4.0)
+    assert turn.total_rad == pytest.approx(0.3)

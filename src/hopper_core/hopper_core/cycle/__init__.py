@@ -4,7 +4,14 @@ Phases, topologies and error codes mirror hopper_msgs (HopperState.PHASE_*, TOPO
 ErrorCode); a test keeps the numbers equal.
 """
 
-from hopper_core.cycle.controller import CycleConfig, CycleController, Operation, Outcome, Sensors
+from hopper_core.cycle.controller import (
+    CycleConfig,
+    CycleController,
+    Operation,
+    Outcome,
+    ScrewTurn,
+    Sensors,
+)
 from hopper_core.cycle.machine import (
     PHASE_TOPOLOGY,
     TRANSITIONS,
@@ -32,6 +39,7 @@ __all__ = [
     "Operation",
     "Outcome",
     "Phase",
+    "ScrewTurn",
     "Sensors",
     "StartupGate",
     "StartupState",

@@ -139,6 +139,35 @@ class Sensors:
     #: A steady clock's reading, s: fault persistence is judged on it (a simulator's clock can
     #: stop); NaN = use ``time_s``.
     steady_s: float = math.nan
+    #: The screw's turn so far, rad, integrated over its readings' own stamps
+    #: (:class:`ScrewTurn`); the charge follows its change between updates. NaN = integrate
+    #: ``screw_velocity_rad_s`` over the time between updates instead.
+    screw_turned_rad: float = math.nan
+
+
+class ScrewTurn:
+    """The screw's turn from its speed readings, integrated over their own stamps.
+
+    A control tick that comes late (a stalled process, an fsync on a busy disk) must not stretch
+    the last speed it heard over the whole wait: found by the fault suite on a loaded machine,
+    where a tick 1.3 s late after the screw stopped added 0.28 of charge that never went in.
+    Readings further apart than ``max_gap_s`` are not bridged (the silence is judged elsewhere).
+    """
+
+    def __init__(self, max_gap_s: float) -> None:
+        self.max_gap_s = max_gap_s
+        self.total_rad = 0.0
+        self._last: tuple[float, float] | None = None  # (stamp, speed) of the latest reading
+
+    def add(self, stamp_s: float, velocity_rad_s: float) -> None:
+        if not (math.isfinite(stamp_s) and math.isfinite(velocity_rad_s)):
+            return
+        last = self._last
+        if last is not None and stamp_s <= last[0]:
+            return  # the same reading again, or out of order
+        if last is not None and stamp_s - last[0] <= self.max_gap_s:
+            self.total_rad += 0.5 * (last[1] + velocity_rad_s) * (stamp_s - last[0])
+        self._last = (stamp_s, velocity_rad_s)
 
 
 class Operation(Enum):
@@ -198,6 +227,7 @@ class CycleController:
         self._runs = 0
         self._run: _Run | None = None
         self._last_time_s = math.nan
+        self._last_turned_rad = math.nan  # Sensors.screw_turned_rad at the last update
         self._last_steering_rad = math.nan
         self._commands: dict[int, ServoSetpoint] = {}
         self._bad_since: dict[str, float] = {}  # input -> time it went bad (persistence)
@@ -403,8 +433,14 @@ class CycleController:
 
     def _track(self, sensors: Sensors, dt: float) -> None:
         c = self.config
+        turned = sensors.screw_turned_rad
+        if math.isnan(turned) or math.isnan(self._last_turned_rad):
+            step = sensors.screw_velocity_rad_s * dt
+        else:
+            step = turned - self._last_turned_rad
+        self._last_turned_rad = turned
         if self.phase in _TRACKED and sensors.pawl_engaged:
-            self.charge_level += sensors.screw_velocity_rad_s * dt / c.stroke_screw_rad
+            self.charge_level += step / c.stroke_screw_rad
         if sensors.nut_retracted and sensors.pawl_engaged:
             self.charge_level = 0.0
         if sensors.nut_extended and sensors.pawl_engaged:
