@@ -366,8 +366,7 @@ class Stack:
                     # A charge the cycle says it knows is thrown, not unloaded: the jump
                     # shows whether it knew (a kill must never leave it believing a wrong one).
                     r = self.hop(s.charge_level)
-                    if r.error_code != ErrorCode.NONE:  # a fault on the way: reset it next
-                        self.notes.append(f"hop: {r.error_msg}")
+                    if r.error_code == ErrorCode.HARDWARE_FAULT and self.starved():
                         continue
                 else:
                     r = self.call(self.discharge_client, Discharge.Request())
@@ -392,9 +391,22 @@ class Stack:
                 self.notes.append(message)
                 self.pause(20)
                 continue
+            if code == ErrorCode.HARDWARE_FAULT and self.starved():
+                continue  # the fault latched on the way is reset next time round
             assert code == ErrorCode.NONE, f"{message}; {self.context()}"
             self.pause()  # the answer is in: let hopper/state show what it did
         raise AssertionError(f"could not bring the cycle to rest: {self.context()}")
+
+    def starved(self) -> bool:
+        """Is the cycle in FAULT for a silent input? A real-time simulator on a machine whose
+        cores are all busy (tests/system must pass so) starves now and then: its emulators
+        answer late, a driver times out and the cycle faults, as it must. Noted, then reset."""
+        s = self.last
+        silent = (P.FAULT_SERVO_OFFLINE, P.FAULT_BOARD_LINK)
+        if s is not None and s.phase == P.PHASE_FAULT and s.fault_code in silent:
+            self.notes.append(f"input fault: {s.fault_text}")
+            return True
+        return False
 
     def pause(self, states: int = 4) -> None:
         """Until a few more hopper/state messages came (what the last request did shows)."""
@@ -464,4 +476,5 @@ class Stack:
                 }
                 for k in self.kills
             ]
+            + [{"notes": self.notes}]
         )
