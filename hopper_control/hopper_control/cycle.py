@@ -195,7 +195,7 @@ class CycleNode(Node):
         self._fault_logged = False
         self._refusals_logged: set[str] = set()
         self._stale_after_s = float(p["sensor_timeout_s"])
-        self._screw_turn = ScrewTurn(max_gap_s=self._stale_after_s)
+        self._screw_turn = ScrewTurn()
         self._board_seen_s = -math.inf
         self._servos_seen_s = -math.inf
         # Freshness is judged on the steady clock: a dead /clock must not freeze the judgement.

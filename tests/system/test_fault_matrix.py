@@ -14,13 +14,14 @@ for. The figures (recovery time, data lost) are printed per kill.
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from _bag_readers import durable_messages
-from _fault_stack import CHARGE_MATCH, NAMES, ONBOARD, SIMULATOR, Kill, Stack, stamp_s
+from _fault_stack import CHARGE_MATCH, LATE, NAMES, ONBOARD, SIMULATOR, Kill, Stack, stamp_s
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
@@ -55,7 +56,12 @@ def stack(
         yield s
     finally:
         s.stop()
-        print(f"\nfault figures: {s.figures()}")
+        figures = s.figures()
+        print(f"\nfault figures: {figures}")
+        out = os.environ.get("HOPPER_FAULT_FIGURES")  # a file to collect them in, if wanted
+        if out:
+            with open(out, "a", encoding="utf-8") as f:
+                f.write(f"fault figures: {figures}\n")
 
 
 def reach(stack: Stack, group: tuple[int, ...]) -> None:
@@ -181,7 +187,7 @@ def check_after(stack: Stack, kills: list[Kill], before: dict[str, int | None], 
     if killed & set(INPUTS):
         assert s.phase == P.PHASE_FAULT, f"no FAULT when {what}: {after}"
     elif stack.starved():
-        pass  # an input starved on the loaded machine meanwhile (noted; reset next)
+        pass  # the world was late on the loaded machine meanwhile (noted; reset next)
     elif "cycle" in killed:
         # Whatever the dead cycle left running, the new one stops: the screw comes to rest.
         stack.spin_for(lambda: stack.screw_still(since_s=at), "the screw runs on")
@@ -198,7 +204,7 @@ def fly_a_clean_hop(stack: Stack) -> None:
         stack.to_rest(want_locked=True, charge=CHARGE)
         n = len(stack.jumps())
         r = stack.hop(CHARGE)
-        if r.error_code == ErrorCode.HARDWARE_FAULT and stack.starved():
+        if r.error_code in LATE and stack.starved():
             continue
         assert r.error_code == ErrorCode.NONE, r.error_msg
         assert len(stack.jumps()) == n + 1

@@ -151,10 +151,12 @@ class ScrewTurn:
     A control tick that comes late (a stalled process, an fsync on a busy disk) must not stretch
     the last speed it heard over the whole wait: found by the fault suite on a loaded machine,
     where a tick 1.3 s late after the screw stopped added 0.28 of charge that never went in.
-    Readings further apart than ``max_gap_s`` are not bridged (the silence is judged elsewhere).
+    A gap between readings (messages the stalled process lost from its queue) is bridged by
+    the trapezoid; one longer than ``max_gap_s`` is not (a driver that died: the silence rule
+    of :meth:`CycleController.update` makes the charge unknown then).
     """
 
-    def __init__(self, max_gap_s: float) -> None:
+    def __init__(self, max_gap_s: float = 5.0) -> None:
         self.max_gap_s = max_gap_s
         self.total_rad = 0.0
         self._last: tuple[float, float] | None = None  # (stamp, speed) of the latest reading
