@@ -42,6 +42,7 @@ from hopper_core.cycle import (
     Operation,
     Outcome,
     Phase,
+    ScrewTurn,
     Sensors,
     StartupGate,
     StartupState,
@@ -52,7 +53,7 @@ from hopper_core.cycle import (
 from hopper_core.cycle.machine import ErrorCode as CoreErrorCode
 from hopper_core.cycle.machine import FaultCode
 from hopper_core.cycle.odometry import HopOdometry, Pose2D
-from hopper_core.cycle.persist import CycleRecord
+from hopper_core.cycle.persist import CycleRecord, UnseenRelease, hops_after_restart
 from hopper_core.cycle.persist import load as load_record
 from hopper_core.cycle.persist import save as save_record
 from hopper_core.dynamics import HopResult, ballistic
@@ -195,6 +196,7 @@ class CycleNode(Node):
         self._fault_logged = False
         self._refusals_logged: set[str] = set()
         self._stale_after_s = float(p.sensor_timeout_s)
+        self._screw_turn = ScrewTurn()
         self._board_seen_s = -math.inf
         self._servos_seen_s = -math.inf
         # Freshness is judged on the steady clock: a dead /clock must not freeze the judgement.
@@ -225,6 +227,7 @@ class CycleNode(Node):
                 self.get_logger().error(f"event log not opened: {e}")
         self._energy_ok = True
         self._hop_count = self._record.hop_count if self._record is not None else 0
+        self._unseen_release = UnseenRelease()
         self._prediction: Future[HopResult] | None = None
         self._prediction_run = 0
         self._predicted: HopResult | None = None
@@ -317,10 +320,14 @@ class CycleNode(Node):
         self._board_seen_steady = self._steady_s()
 
     def _on_servos(self, msg: ServoStates) -> None:
-        verdict = check_servo_readings(self._table, [servo_reading(s) for s in msg.servos])
+        readings = [servo_reading(s) for s in msg.servos]
+        verdict = check_servo_readings(self._table, readings)
         if not verdict:
             self._drop("servo/states", verdict.reason)
             return
+        for r in readings:  # the charge follows the screw over its readings' own stamps
+            if r.id == self._ctl.config.screw_id and r.online:
+                self._screw_turn.add(r.stamp, r.velocity)
         self._servos = msg
         self._servos_seen_s = self._now_s()
         self._servos_seen_steady = self._steady_s()
@@ -374,6 +381,7 @@ class CycleNode(Node):
             deadman=self._teleop.deadman(steady),
             energy_ok=self._energy_ok,
             steady_s=steady,
+            screw_turned_rad=self._screw_turn.total_rad,
         )
 
     # ----- the loop -------------------------------------------------------------------------
@@ -485,8 +493,9 @@ class CycleNode(Node):
                 self._ctl.restore(
                     rec.charge_level, rec.heading_rad, sensors.pawl_engaged, sensors.nut_retracted
                 )
+                self._hop_count = hops_after_restart(rec, sensors.pawl_engaged)
                 self.get_logger().info(
-                    f"restored: hop {rec.hop_count}, heading {rec.heading_rad:.3f} rad, "
+                    f"restored: hop {self._hop_count}, heading {rec.heading_rad:.3f} rad, "
                     f"charge {rec.charge_level:.2f} ({rec.charge_confidence}), was {rec.phase}"
                 )
         if not self._ctl.busy:
@@ -500,10 +509,21 @@ class CycleNode(Node):
         if self._ctl.phase is Phase.TAKEOFF and self._predicted is not None:
             self._hop_count += 1
             self._predicted = None
+        self._count_unseen_release(sensors)
         self._note_phase()
         self._resolve_waiters()
         self._publish_state(force=False)
         self._persist()
+
+    def _count_unseen_release(self, sensors: Sensors) -> None:
+        """A release ordered before a fault hid its TAKEOFF is a hop once the pawl shows free."""
+        if self._unseen_release.update(
+            self._ctl.phase.name, sensors.pawl_engaged, sensors.board_link_up
+        ):
+            self._hop_count += 1
+            self.get_logger().warning(
+                f"hop {self._hop_count}: the release ordered before the fault happened"
+            )
 
     def _persist(self) -> None:
         """Write the durable state when something in it changed (atomically, see persist; on

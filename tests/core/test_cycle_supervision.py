@@ -16,10 +16,17 @@ from hopper_core.cycle import (
     FaultCode,
     Operation,
     Phase,
+    ScrewTurn,
     Sensors,
     TransitionRefusedError,
 )
-from hopper_core.cycle.persist import CycleRecord, load, save
+from hopper_core.cycle.persist import (
+    CycleRecord,
+    UnseenRelease,
+    hops_after_restart,
+    load,
+    save,
+)
 from hopper_core.errors import ConfigError
 from hopper_core.params import load_params
 from hopper_core.world import nut_stroke_m
@@ -143,3 +150,129 @@ def test_durable_state_round_trips_with_unknowns(tmp_path: Path) -> None:
     path.write_text("{not json")
     with pytest.raises(ConfigError, match="unreadable"):
         load(path)
+
+
+# ----- found by the fault suite (tests/system/test_fault_matrix.py) --------------------------
+def test_a_restarted_cycle_stops_what_its_predecessor_left_moving() -> None:
+    """A cycle killed in CHARGE left the screw turning; its successor stops it at start-up
+    (and puts the pawl servo to rest) instead of letting it run to the end stop."""
+    ctl = controller()
+    ctl.restore(0.3, 0.0, pawl_engaged=True, nut_retracted=False)
+    running = ctl.config.screw_speed_rad_s
+    out = ctl.update(sensors(pawl_engaged=True, nut_extended=False, screw_velocity_rad_s=running))
+    c = ctl.config
+    assert ctl.phase is Phase.LOCKED and not ctl.busy
+    assert {(sp.id, sp.goal) for sp in out} >= {
+        (c.screw_id, 0.0),
+        (c.pawl_id, c.pawl_rest_rad),
+    }
+    # The record lags a screw that was still running: the charge is unknown, not 0.3 ...
+    assert math.isnan(ctl.charge_level)
+    with pytest.raises(TransitionRefusedError, match="unknown level"):
+        ctl.internal_fault("x")
+        ctl.reset(sensors(pawl_engaged=True, nut_extended=False))
+    # ... until an end stop says.
+    ctl.update(sensors(1.0, pawl_engaged=True, nut_extended=True))
+    assert ctl.charge_level == 1.0
+
+
+def test_a_held_charge_becomes_unknown_when_the_screw_runs_unseen() -> None:
+    """The servo driver killed in CHARGE: the screw runs on while its reading is stale, so the
+    estimate cannot be believed after a reset (it once resumed LOCKED at 0.377 with 0.495 in
+    the spring)."""
+    held = dict(pawl_engaged=True, nut_extended=False)
+    speed = controller().config.screw_speed_rad_s
+    after = controller().config.fault_after_s
+
+    def run(offline_for: float, velocity: float) -> CycleController:
+        ctl = controller()
+        ctl.update(sensors(0.0, steady_s=0.0, **held))
+        ctl.charge_level = 0.3
+        t = 0.0
+        while t < offline_for:
+            t += 0.02
+            ctl.update(
+                sensors(t, steady_s=t, servos_online=False, screw_velocity_rad_s=velocity, **held)
+            )
+        ctl.update(sensors(t + 0.02, steady_s=t + 0.02, **held))  # back, the screw freed
+        return ctl
+
+    ctl = run(3 * after, speed)  # silent for good with the screw turning
+    assert ctl.phase is Phase.FAULT and math.isnan(ctl.charge_level)
+    with pytest.raises(TransitionRefusedError, match="unknown level"):
+        ctl.reset(sensors(1.0, **held))
+    # A blip (shorter than fault_after_s) is no reason to forget the charge.
+    ctl = run(0.5 * after, speed)
+    assert ctl.phase is Phase.LOCKED and math.isfinite(ctl.charge_level)
+    # A screw at rest while its readings were silent has not moved: the charge stays known.
+    ctl = run(3 * after, 0.0)
+    assert ctl.phase is Phase.FAULT and ctl.charge_level == pytest.approx(0.3)
+    assert ctl.reset(sensors(1.0, **held)) is Phase.LOCKED
+
+
+def test_the_charge_follows_the_screw_in_fault() -> None:
+    ctl = controller()
+    held = dict(pawl_engaged=True, nut_extended=False)
+    ctl.update(sensors(0.0, **held))
+    ctl.charge_level = 0.3
+    ctl.internal_fault("x")
+    speed = ctl.config.screw_speed_rad_s
+    ctl.update(sensors(0.0, screw_velocity_rad_s=speed, **held))
+    ctl.update(sensors(0.5, screw_velocity_rad_s=speed, **held))
+    assert ctl.charge_level == pytest.approx(0.3 + speed * 0.5 / ctl.config.stroke_screw_rad)
+
+
+def test_a_release_ordered_before_a_restart_is_counted() -> None:
+    released = CycleRecord("RELEASE", 0.5, "integrated", 3, 0.0)
+    assert hops_after_restart(released, pawl_engaged=False) == 4  # the spring went
+    assert hops_after_restart(released, pawl_engaged=True) == 3  # the pawl still holds it
+    for phase in ("LOCKED", "TAKEOFF", "FLIGHT", "IDLE"):  # TAKEOFF counted it already
+        assert hops_after_restart(CycleRecord(phase, 0.0, "integrated", 3, 0.0), False) == 3
+
+
+def test_a_release_hidden_by_a_fault_is_counted_once_the_pawl_shows_free() -> None:
+    """board_link killed in RELEASE: the spring went as ordered, the cycle faulted before it
+    saw TAKEOFF; the hop counts once the respawned link reports the pawl free."""
+    watch = UnseenRelease()
+    assert not watch.update("RELEASE", pawl_engaged=True, board_live=True)
+    assert not watch.update("FAULT", pawl_engaged=True, board_live=False)  # link dead
+    assert watch.update("FAULT", pawl_engaged=False, board_live=True)  # back: pawl free
+    assert not watch.update("FAULT", pawl_engaged=False, board_live=True)  # once
+    # TAKEOFF seen: the node counted it already.
+    watch = UnseenRelease()
+    watch.update("RELEASE", True, True)
+    assert not watch.update("TAKEOFF", False, True)
+    assert not watch.update("FLIGHT", False, True)
+    # The pawl never tripped: reset resumes LOCKED, no hop.
+    watch = UnseenRelease()
+    watch.update("RELEASE", True, True)
+    assert not watch.update("FAULT", True, True)
+    assert not watch.update("LOCKED", True, True)
+    assert not watch.update("IDLE", False, True)
+
+
+def test_a_late_tick_does_not_stretch_the_last_screw_speed() -> None:
+    """Found under load: the cycle's tick came 1.3 s late just after LOCKED and integrated the
+    charging speed it last heard over the whole wait (0.50 believed 0.78, 0.525 thrown). The
+    charge follows the screw's readings over their own stamps instead."""
+    ctl = controller()
+    held = dict(pawl_engaged=True, nut_extended=False)
+    speed = ctl.config.screw_speed_rad_s
+    turn = ScrewTurn(max_gap_s=0.4)
+    turn.add(0.00, speed)
+    ctl.update(sensors(0.0, screw_turned_rad=turn.total_rad, **held))
+    ctl.charge_level = 0.5
+    turn.add(0.02, 0.0)  # stopped at the lock
+    ctl.update(sensors(0.02, screw_turned_rad=turn.total_rad, **held))
+    turn.add(0.04, 0.0)
+    # The next tick comes 1.3 s late; the latest reading it heard still says "charging".
+    ctl.update(sensors(1.34, screw_velocity_rad_s=speed, screw_turned_rad=turn.total_rad, **held))
+    expected = 0.5 + 0.5 * speed * 0.02 / ctl.config.stroke_screw_rad  # the ramp down only
+    assert ctl.charge_level == pytest.approx(expected)
+    # Readings: repeated, out of order, not finite, or across a silence are not integrated.
+    turn = ScrewTurn(max_gap_s=0.4)
+    for stamp, v in ((1.0, 2.0), (1.0, 2.0), (0.9, 5.0), (1.1, math.nan), (2.0, 2.0)):
+        turn.add(stamp, v)
+    assert turn.total_rad == 0.0
+    turn.add(2.1, 4.0)
+    assert turn.total_rad == pytest.approx(0.3)

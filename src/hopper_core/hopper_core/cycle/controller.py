@@ -139,6 +139,37 @@ class Sensors:
     #: A steady clock's reading, s: fault persistence is judged on it (a simulator's clock can
     #: stop); NaN = use ``time_s``.
     steady_s: float = math.nan
+    #: The screw's turn so far, rad, integrated over its readings' own stamps
+    #: (:class:`ScrewTurn`); the charge follows its change between updates. NaN = integrate
+    #: ``screw_velocity_rad_s`` over the time between updates instead.
+    screw_turned_rad: float = math.nan
+
+
+class ScrewTurn:
+    """The screw's turn from its speed readings, integrated over their own stamps.
+
+    A control tick that comes late (a stalled process, an fsync on a busy disk) must not stretch
+    the last speed it heard over the whole wait: found by the fault suite on a loaded machine,
+    where a tick 1.3 s late after the screw stopped added 0.28 of charge that never went in.
+    A gap between readings (messages the stalled process lost from its queue) is bridged by
+    the trapezoid; one longer than ``max_gap_s`` is not (a driver that died: the silence rule
+    of :meth:`CycleController.update` makes the charge unknown then).
+    """
+
+    def __init__(self, max_gap_s: float = 5.0) -> None:
+        self.max_gap_s = max_gap_s
+        self.total_rad = 0.0
+        self._last: tuple[float, float] | None = None  # (stamp, speed) of the latest reading
+
+    def add(self, stamp_s: float, velocity_rad_s: float) -> None:
+        if not (math.isfinite(stamp_s) and math.isfinite(velocity_rad_s)):
+            return
+        last = self._last
+        if last is not None and stamp_s <= last[0]:
+            return  # the same reading again, or out of order
+        if last is not None and stamp_s - last[0] <= self.max_gap_s:
+            self.total_rad += 0.5 * (last[1] + velocity_rad_s) * (stamp_s - last[0])
+        self._last = (stamp_s, velocity_rad_s)
 
 
 class Operation(Enum):
@@ -174,6 +205,10 @@ class _Run:
 
 
 _CHARGING_PHASES = (Phase.RETRACT, Phase.CHARGE)
+#: Phases in which the charge estimate follows the screw while the pawl holds the spring.
+_TRACKED = (Phase.CHARGE, Phase.DISCHARGE, Phase.LOCKED, Phase.FAULT)
+#: A screw turning slower than this fraction of its commanded speed is at rest.
+SCREW_STILL = 0.01
 #: A held charge at or below this is an unloaded spring (the nut at its retracted stop).
 UNLOADED_CHARGE = 0.02
 
@@ -194,6 +229,7 @@ class CycleController:
         self._runs = 0
         self._run: _Run | None = None
         self._last_time_s = math.nan
+        self._last_turned_rad = math.nan  # Sensors.screw_turned_rad at the last update
         self._last_steering_rad = math.nan
         self._commands: dict[int, ServoSetpoint] = {}
         self._bad_since: dict[str, float] = {}  # input -> time it went bad (persistence)
@@ -352,14 +388,29 @@ class CycleController:
             # Started with the spring held by the pawl: how much is in it is not known, unless
             # a persisted estimate survived the restart and the switches agree with it.
             self.charge_level = self._restored_charge if sensors.pawl_engaged else 0.0
+            if sensors.pawl_engaged and self._screw_moving(sensors):
+                # Still running on the command of a cycle that died: the record lags it.
+                self.charge_level = math.nan
             if sensors.pawl_engaged and sensors.nut_retracted:
                 self.charge_level = 0.0  # the end stops bound any estimate
             elif sensors.pawl_engaged and sensors.nut_extended:
                 self.charge_level = 1.0
             self._fire(Event.INIT_ARMED if sensors.pawl_engaged else Event.INIT, sensors)
+            # Whatever a previous run left moving stops: nothing runs without a request.
+            self._command(self._wheel(0.0))
+            self._command(self._joint(self.config.pawl_id, self.config.pawl_rest_rad))
         steady = sensors.time_s if math.isnan(sensors.steady_s) else sensors.steady_s
         board_bad = self._persistent("board", not sensors.board_link_up, steady)
         servos_bad = self._persistent("servos", not sensors.servos_online, steady)
+        if (
+            servos_bad
+            and sensors.pawl_engaged
+            and self._screw_moving(sensors)
+            and not (sensors.nut_retracted or sensors.nut_extended)
+        ):
+            # The screw was turning when its readings went silent for good (a dead driver
+            # cannot stop it): how far it got is not known until an end stop says.
+            self.charge_level = math.nan
         if board_bad and self.phase is not Phase.FAULT:
             self._fault(sensors, "board link down", FaultCode.BOARD_LINK)
         elif servos_bad and self.phase is not Phase.FAULT:
@@ -384,8 +435,14 @@ class CycleController:
 
     def _track(self, sensors: Sensors, dt: float) -> None:
         c = self.config
-        if self.phase in (Phase.CHARGE, Phase.DISCHARGE, Phase.LOCKED) and sensors.pawl_engaged:
-            self.charge_level += sensors.screw_velocity_rad_s * dt / c.stroke_screw_rad
+        turned = sensors.screw_turned_rad
+        if math.isnan(turned) or math.isnan(self._last_turned_rad):
+            step = sensors.screw_velocity_rad_s * dt
+        else:
+            step = turned - self._last_turned_rad
+        self._last_turned_rad = turned
+        if self.phase in _TRACKED and sensors.pawl_engaged:
+            self.charge_level += step / c.stroke_screw_rad
         if sensors.nut_retracted and sensors.pawl_engaged:
             self.charge_level = 0.0
         if sensors.nut_extended and sensors.pawl_engaged:
@@ -648,6 +705,9 @@ class CycleController:
         self._command(self._joint(c.steering_id, s.steering_rad))
         self._command(self._joint(c.righting_id, c.righting_rest_rad))
         self._command(self._joint(c.pawl_id, c.pawl_rest_rad))
+
+    def _screw_moving(self, s: Sensors) -> bool:
+        return abs(s.screw_velocity_rad_s) > SCREW_STILL * self.config.screw_speed_rad_s
 
     def _wheel(self, speed: float) -> ServoSetpoint:
         return ServoSetpoint(id=self.config.screw_id, mode=MODE_WHEEL, goal=speed)
