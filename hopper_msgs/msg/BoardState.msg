@@ -28,7 +28,7 @@ string[] adc_names
 uint16[] adc_raw               # counts, 10-bit (0..1023), as sampled
 float64[] adc_values           # SI value by the board's calibration, in adc_units
 string[] adc_units             # "V", "A", "degC"
-uint32 digital_inputs          # DI_* bits
+uint32 digital_inputs          # DI_* bits; they say something only while link_up is true
 uint32 digital_outputs         # DO_* bits as last acknowledged by the board
 uint32 board_uptime_ms         # board's own clock, ms since its reset
 # Link (hopper-link) statistics, counted by the host since the driver started.

@@ -311,9 +311,10 @@ class Stack:
         return screw.velocity == 0.0
 
     def pawl_held(self) -> bool:
-        return bool(self.boards) and bool(
-            self.boards[-1].digital_inputs & BoardState.DI_PAWL_ENGAGED
-        )
+        # Only a report with the link up says anything about the pawl: a respawned board_link
+        # publishes link_up false (inputs unknown, all bits 0) until its handshake is done.
+        up = [m for m in self.boards if m.link_up]
+        return bool(up) and bool(up[-1].digital_inputs & BoardState.DI_PAWL_ENGAGED)
 
     def durable_records_intact(self) -> dict[str, Any]:
         """Every complete event-log line parses; the cycle's state file reads."""
