@@ -541,6 +541,46 @@ def _body_checks(params: HopperParams, design: DesignData, report: DesignReport)
     )
 
 
+#: Joints that ride on the moving bars (not on the foot): they must clear the ground.
+_CLEARANCE_POINTS = ("B", "C", "D", "E", "P", "tip")
+
+
+def _layout_checks(
+    params: HopperParams,
+    design: DesignData,
+    pts: dict[str, FloatArray],
+    report: DesignReport,
+) -> None:
+    """The foot's joints A and G on the foot; the other joints clear the ground in the crouch."""
+    p = params
+    for name in ("A", "G"):
+        x, z = (float(v) for v in pts[name] - pts["H"])
+        outside = max(-x, x - p.foot_sole_length_m, -z, z - design.foot_height_m, 0.0)
+        report.checks.append(
+            Check(
+                f"foot joint {name}: on the foot (distance outside)",
+                outside,
+                0.0,
+                "m",
+                "max",
+                "a joint of the foot is a bearing in the foot body (envelope in the design "
+                "section)",
+            )
+        )
+    lowest = min(float(pts[n][1]) for n in _CLEARANCE_POINTS)
+    report.figures["crouch_lowest_joint_height_m"] = lowest
+    report.checks.append(
+        Check(
+            "crouch: joints of bars 2-6 clear the ground by half a bar width",
+            lowest,
+            design.bar_width_m / 2.0,
+            "m",
+            "min",
+            "a bar of the envelope's width around each joint stays above the ground (z = 0)",
+        )
+    )
+
+
 def design_check(
     params: HopperParams,
     design: DesignData,
@@ -564,6 +604,7 @@ def design_check(
     _gear_pair("3-5", a_35, params.i2, loads.torque_3_nm, loads.speed_3_rad_s, design, report)
     _screw(params, design, gravity, report)
     _body_checks(params, design, report)
+    _layout_checks(params, design, pts, report)
     report.figures |= {
         "gear_2_6_torque_nm": loads.torque_2_nm,
         "gear_3_5_torque_nm": loads.torque_3_nm,

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import yaml
-from scipy.optimize import differential_evolution
+from scipy.optimize import differential_evolution, minimize
 
 from hopper_core.dynamics.design import DesignReport, design_check
 from hopper_core.dynamics.hop import HopResult, simulate_hop
@@ -196,9 +196,14 @@ class FitVariable:
         return self.name.removeprefix("design.")
 
 
-#: The free entries and their bounds (SI: m, rad, N/m). The kinematic entries stay fixed so the
-#: trunk keeps its near-translation; the trunk COM moves inside the trunk's box
-#: (``trunk_com_along``/``_across`` map onto com_distance/com_angle and the inertia).
+#: The free entries and their bounds (SI: m, rad, N/m). Every reconstructed or fitted entry that
+#: shapes the stance is free: the springs, the 6'' extension, the foot's layout (the ankle A and
+#: the gear pivot G on the foot, both kept on it by a design check; the paper's Figure 2, which
+#: placed them, is lost), the crouch (the gear phases and the pawl's lock angle), bar 6 and the
+#: trunk COM inside the trunk's box (``trunk_com_along``/``_across`` map onto
+#: com_distance/com_angle and the inertia), the trunk gear centre distance and the spring wire.
+#: The paper's own figures (the masses summing to 1.3 kg, two springs) and the kangaroo bar
+#: lengths (foot, shank, thigh, trunk) stay fixed.
 FIT_VARIABLES: tuple[FitVariable, ...] = (
     FitVariable("k_npm", 100.0, 3000.0),
     FitVariable("l0_m", 0.03, 0.16),
@@ -206,10 +211,15 @@ FIT_VARIABLES: tuple[FitVariable, ...] = (
     FitVariable("theta66pp_rad", math.radians(-60.0), math.radians(60.0)),
     FitVariable("foot_ankle_distance_m", 0.015, 0.06),
     FitVariable("foot_ankle_elevation_rad", math.radians(0.0), math.radians(40.0)),
+    FitVariable("foot_gear_pivot_distance_m", 0.030, 0.060),
+    FitVariable("foot_gear_pivot_elevation_rad", math.radians(0.0), math.radians(40.0)),
+    FitVariable("c1_rad", math.radians(40.0), math.radians(105.0)),
+    FitVariable("c2_rad", math.radians(-515.0), math.radians(-455.0)),
+    FitVariable("lock_rad", math.radians(98.0), math.radians(138.0)),
+    FitVariable("l6_m", 0.085, 0.115),
     FitVariable("trunk_com_along", 0.02, 0.18),
     FitVariable("trunk_com_across", -0.03, 0.03),
     FitVariable("l4_m", 0.010, 0.024),
-    FitVariable("foot_gear_pivot_distance_m", 0.040, 0.052),
     FitVariable("design.wire_d_m", 0.8e-3, 2.0e-3),
     FitVariable("design.coil_mean_d_m", 6e-3, 16e-3),
 )
@@ -323,6 +333,8 @@ class FitResult:
     wall_time_s: float | None
     seed: int
     message: str
+    converged: bool = False
+    polish_evaluations: int = 0
 
 
 def fit(  # noqa: PLR0917
@@ -338,12 +350,18 @@ def fit(  # noqa: PLR0917
     workers: int | None = None,
     clock: Clock | None = None,
     progress: Callable[[int, float], None] | None = None,
+    tol: float = 0.01,
+    polish_evaluations: int = 1000,
 ) -> FitResult:
     """Fit ``variables`` to ``hops`` (differential evolution, seeded) on ``executor``.
 
     The start (the file's own values, clipped into the bounds) joins the initial population.
-    ``clock`` (monotonic, passed in) times the search; ``progress(generation, best_cost)`` is
-    called after each generation.
+    The search stops when the population has converged (the spread of its costs within
+    ``tol`` of their mean, SciPy's criterion) or after ``max_generations``; a bounded
+    Nelder–Mead polish of at most ``polish_evaluations`` (0: none) then refines the best
+    candidate (in this process; it keeps a candidate only if it is not worse, so a polish
+    never trades a design check for a residual). ``clock`` (monotonic, passed in) times the
+    search; ``progress(generation, best_cost)`` is called after each generation.
     """
     opts = options or IntegratorOptions()
     objective = FitObjective(params, design, tuple(hops), tuple(variables), opts)
@@ -370,7 +388,7 @@ def fit(  # noqa: PLR0917
         bounds,
         maxiter=max_generations,
         popsize=popsize,
-        tol=1e-6,
+        tol=tol,
         rng=np.random.default_rng(seed),
         x0=x0,
         polish=False,
@@ -379,13 +397,45 @@ def fit(  # noqa: PLR0917
         callback=callback,
         init="latinhypercube",
     )
-    best = tuple(float(v) for v in out.x)
+    best_x = np.asarray(out.x, dtype=np.float64)
+    best_cost = float(out.fun)
+    message = f"differential evolution: {out.message}"
+    n_polish = 0
+    if polish_evaluations > 0:
+        pol = minimize(
+            objective,
+            best_x,
+            method="Nelder-Mead",
+            bounds=bounds,
+            options={
+                "maxfev": polish_evaluations,
+                "xatol": 1e-7,
+                "fatol": 1e-6,
+                "adaptive": True,
+            },
+        )
+        n_polish = int(pol.nfev)
+        message += f"; Nelder-Mead polish: {pol.message}"
+        if float(pol.fun) <= best_cost:
+            best_x, best_cost = np.asarray(pol.x, dtype=np.float64), float(pol.fun)
+    best = tuple(float(v) for v in best_x)
     ev = objective.evaluate(best)
     p, d = apply(params, design, variables, best)
     p, d = _mark_fitted(p, d, variables, f"fitted: hopper-model fit (seed {seed})")
     wall = clock.monotonic() - t0 if clock is not None and t0 is not None else None
     return FitResult(
-        p, d, best, ev, start, counter["n"] + 2, counter["gen"], wall, seed, str(out.message)
+        p,
+        d,
+        best,
+        ev,
+        start,
+        counter["n"] + n_polish + 2,
+        counter["gen"],
+        wall,
+        seed,
+        message,
+        converged=bool(out.success),
+        polish_evaluations=n_polish,
     )
 
 

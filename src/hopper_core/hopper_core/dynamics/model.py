@@ -6,7 +6,7 @@ The paper's Lagrange equations with multipliers, differentiated twice (index red
     [ C     0      ] [ λ ] = [ γ ]
 
 ``C`` stacks the loop closure Φq (2 rows), the gear rows Ψq (2 rows) and the ground rows of
-the contact mode: zH = 0 (multiplier Fn, N), xH = s0 fixed while sticking (Ft, N) and γ1 = π
+the contact mode: zH = 0 (multiplier Fn, N), xH = s0 fixed while sticking (Ft, N) and γ1 = 0
 while the foot is flat (τ, N·m, the moment of the normal-force distribution about H, so that
 s1 = τ/Fn, the centre of pressure ahead of the heel H). While sliding, friction Ft = −σ μd Fn enters through the column ``f`` coupled to
 Fn, which makes the matrix unsymmetric. ``Q`` holds gravity, the springs and the
