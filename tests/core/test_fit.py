@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -10,14 +11,15 @@ import pytest
 from _dynamics_helpers import params
 
 from hopper_core.dynamics.fit import (
-    FitVariable,
+    FIT_VARIABLES,
+    FitResult,
     fit,
     load_observations,
     residual_table,
     write_params_file,
 )
 from hopper_core.errors import ConfigError
-from hopper_core.params import default_params_path, load_params
+from hopper_core.params import SPEC, default_params_path, load_params
 from hopper_core.params.design import load_design
 
 PAPER = default_params_path().parent / "observations" / "paper.yaml"
@@ -38,30 +40,60 @@ def test_bad_observation_file_is_refused(tmp_path: Path) -> None:
         load_observations(f)
 
 
-def _small_fit(seed: int):
-    hops = load_observations(PAPER)[:1]
-    variables = (FitVariable("k_npm", 0.9 * params().k_npm, 1.1 * params().k_npm),)
-    with ThreadPoolExecutor(max_workers=2) as ex:
+def _tiny_fit(seed: int, workers: int) -> FitResult:
+    # Every free entry, every observed hop, the smallest budget: population 1 x 17, one
+    # generation, a few polish steps (about 50 evaluations).
+    with ThreadPoolExecutor(max_workers=workers) as ex:
         return fit(
             params(),
             load_design(),
-            hops,
+            load_observations(PAPER),
             ex,
             seed=seed,
-            max_generations=2,
-            popsize=3,
-            variables=variables,
-        ), hops
+            max_generations=1,
+            popsize=1,
+            polish_evaluations=6,
+        )
 
 
-def test_fit_is_deterministic_for_a_seed_and_not_worse_than_its_start() -> None:
-    a, hops = _small_fit(3)
-    b, _ = _small_fit(3)
-    assert a.x == b.x
-    assert a.evaluation.cost <= a.start.cost
-    rows = residual_table(hops, a.evaluation)
-    assert len(rows) == len(hops[0].observations)
-    assert all(math.isfinite(r["model"]) for r in rows)
+@functools.cache
+def _tiny(seed: int, workers: int) -> FitResult:
+    return _tiny_fit(seed, workers)
+
+
+def test_fit_is_deterministic_for_a_seed_whatever_the_executor() -> None:
+    a, b = _tiny(3, 1), _tiny(3, 2)
+    assert a.x == b.x and a.params == b.params and a.design == b.design
+    assert a.evaluation == b.evaluation
+
+
+def test_fit_contract_bounds_budget_and_provenance() -> None:
+    r = _tiny(3, 2)
+    n = len(FIT_VARIABLES)
+    assert r.generations == 1 and not r.converged
+    assert r.evaluations == 2 * n + r.polish_evaluations + 2  # init + 1 generation + polish
+    assert 0 < r.polish_evaluations <= 6
+    assert r.evaluation.cost <= r.start.cost  # the start joins the population
+    for var, value in zip(FIT_VARIABLES, r.x, strict=True):
+        assert var.lower <= value <= var.upper, var.name
+    by_field = {s.field: s.key for s in SPEC}
+    for var in FIT_VARIABLES:
+        if not var.name.startswith(("design.", "trunk_com_")):
+            assert r.params.source[by_field[var.name]] == "fitted: hopper-model fit (seed 3)"
+    rows = residual_table(load_observations(PAPER), r.evaluation)
+    assert len(rows) == sum(len(h.observations) for h in load_observations(PAPER))
+    assert all(math.isfinite(row["model"]) for row in rows)
+
+
+def test_fitted_file_written_and_read_back_is_the_fit(tmp_path: Path) -> None:
+    r = _tiny(3, 2)
+    out = tmp_path / "fitted.yaml"
+    write_params_file(out, r.params, r.design, ["test"])
+    back = load_params(out)
+    for spec in SPEC:  # written to 9 significant digits
+        assert getattr(back, spec.field) == pytest.approx(getattr(r.params, spec.field), rel=1e-8)
+    assert back.source == r.params.source
+    assert load_design(out).wire_d_m == pytest.approx(r.design.wire_d_m, rel=1e-8)
 
 
 def test_written_file_loads_back(tmp_path: Path) -> None:

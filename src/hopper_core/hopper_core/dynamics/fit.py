@@ -499,8 +499,17 @@ def residual_table(hops: Sequence[ObservedHop], ev: Evaluation) -> list[dict[str
     return rows
 
 
+def _number(value: float) -> str:
+    """9 significant digits that YAML 1.1 reads back as a float (``1e-09`` is a string there)."""
+    shown = f"{value:.9g}"
+    mantissa, e, exponent = shown.partition("e")
+    if e and "." not in mantissa:
+        shown = f"{mantissa}.0e{exponent}"
+    return shown
+
+
 def _entry(value: Any, unit: str, source: str) -> str:
-    shown = json.dumps(value) if isinstance(value, str) else f"{value:.9g}"
+    shown = json.dumps(value) if isinstance(value, str) else _number(float(value))
     return f"{{value: {shown}, unit: {json.dumps(unit)}, source: {json.dumps(source)}}}"
 
 
