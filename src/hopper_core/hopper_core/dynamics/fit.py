@@ -36,7 +36,10 @@ from hopper_core.params.design import DESIGN_SPEC, DesignData
 from hopper_core.timebase import Clock
 
 __all__ = [
+    "ENERGY_BALANCE_TOL",
+    "FIT_FLIGHT_STEP_S",
     "FIT_VARIABLES",
+    "FLIGHT_METRICS",
     "INFEASIBLE_COST",
     "METRICS",
     "FitObjective",
@@ -73,7 +76,22 @@ METRICS: dict[str, Callable[[HopResult], float]] = {
     "trunk_rotation_deg": lambda r: math.degrees(r.trunk_rotation_rad),
     "kinetic_energy_j": lambda r: r.kinetic_energy_j,
     "normal_force_rise": _fn_rise,
+    "liftoff_tilt_deg": lambda r: math.degrees(float(r.series.q1[-1])),
+    "landing_x_m": lambda r: r.landing_x_m,
 }
+
+#: Metrics that need the flight and landing (the others need only the stance).
+FLIGHT_METRICS = frozenset({"landing_x_m"})
+
+#: The fit's flight step (s): coarser than the default (62.5 us), which lands about 1 % short
+#: at 0.5 ms (docs/dynamics.md, flight-step table) at a tenth of the cost; enough to tell a
+#: foot that strikes the ground right after liftoff from one that lands a hop away.
+FIT_FLIGHT_STEP_S = 5e-4
+
+#: The model's validated accuracy (docs/dynamics.md, Validation): at the default step the
+#: stance's energy balance closes to this fraction of the spring energy, with the paper's
+#: friction and without friction. A fitted set the model cannot resolve to it is refused.
+ENERGY_BALANCE_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -293,24 +311,44 @@ class FitObjective:
     options: IntegratorOptions = field(default_factory=IntegratorOptions)
 
     def evaluate(self, x: Sequence[float] | FloatArray) -> Evaluation:
-        """Simulate every observed hop and the design checks at ``x``."""
+        """Simulate every observed hop, the design checks and the model's accuracy at ``x``.
+
+        Hops with a flight metric (:data:`FLIGHT_METRICS`) also fly, at
+        :data:`FIT_FLIGHT_STEP_S`. The first hop's stance, and the same stance without
+        friction, must close their energy balance to :data:`ENERGY_BALANCE_TOL` of the spring
+        energy; each excess counts as a design violation (relative to the tolerance).
+        """
+        flight_opts = dataclasses.replace(self.options, flight_step_s=FIT_FLIGHT_STEP_S)
         try:
             p, d = apply(self.params, self.design, self.variables, x)
             report: DesignReport = design_check(p, d, options=self.options)
             residuals: list[float] = []
             values: list[float] = []
-            for hop in self.hops:
+            accuracy: list[float] = []
+            for i, hop in enumerate(self.hops):
+                fly = any(o.metric in FLIGHT_METRICS for o in hop.observations)
                 res = simulate_hop(
-                    p, hop.charge, hop.gravity, hop.mu_s, hop.mu_d, self.options, flight=False
+                    p,
+                    hop.charge,
+                    hop.gravity,
+                    hop.mu_s,
+                    hop.mu_d,
+                    flight_opts if fly else self.options,
+                    flight=fly,
                 )
                 for o in hop.observations:
                     v = METRICS[o.metric](res)
                     values.append(v)
                     residuals.append(o.residual(v))
+                if i == 0:
+                    free = simulate_hop(
+                        p, hop.charge, hop.gravity, 0.0, 0.0, self.options, flight=False
+                    )
+                    accuracy = [abs(r.energy_error_j) / r.spring_energy_j for r in (res, free)]
         except HopperError as e:
             return Evaluation(INFEASIBLE_COST * 10.0, (), (), math.inf, str(e))
         cost = float(sum(r * r for r in residuals))
-        viol = report.violation
+        viol = report.violation + sum(max(a / ENERGY_BALANCE_TOL - 1.0, 0.0) for a in accuracy)
         if viol > 0.0:
             cost = INFEASIBLE_COST * (1.0 + viol)
         return Evaluation(cost, tuple(residuals), tuple(values), viol)

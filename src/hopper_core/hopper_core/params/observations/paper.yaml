@@ -19,6 +19,8 @@ hops:
       s1_initial_m: {value: 0.087, tolerance: 0.00435, source: "§4.2, Fig. 6: s1 falls from 0.087 m to 0 (then the foot tilts)"}
       trunk_rotation_deg: {upper: 5.0, tolerance: 1.0, source: "Figs. 4, 10: the trunk moves in near-translation"}
       normal_force_rise: {lower: 1.2, tolerance: 0.1, source: "Fig. 5: Fn low at the onset, rising to the end of takeoff (read: peak at least 20 % above the onset)"}
+      liftoff_tilt_deg: {lower: 1.0, tolerance: 0.5, source: "§4.2, §5, Figs. 4, 6, 10: the foot 'experiences obvious sliding and tilting near the end of takeoff' and 'tilts up when the prototype is about to leave the ground' (read: at least 1 deg)"}
+      landing_x_m: {lower: 0.8, tolerance: 0.1, source: "abstract, §5, Fig. 10: the prototype jumps about 1 m, so its foot first touches down a hop away (not right after liftoff)"}
   - name: Fig. 8 threshold, slide within 4 mm at mu_s 1.0
     charge: 1.0
     gravity: 9.81
