@@ -47,6 +47,7 @@ __all__ = [
     "FitVariable",
     "Observation",
     "ObservedHop",
+    "current_values",
     "fit",
     "load_observations",
     "residual_table",
@@ -405,7 +406,7 @@ def fit(  # noqa: PLR0917
     objective = FitObjective(params, design, tuple(hops), tuple(variables), opts)
     bounds = [(v.lower, v.upper) for v in variables]
     x0 = np.clip(
-        _current(params, design, variables), [b[0] for b in bounds], [b[1] for b in bounds]
+        current_values(params, design, variables), [b[0] for b in bounds], [b[1] for b in bounds]
     )
     counter = {"n": 0, "gen": 0}
 
@@ -497,9 +498,10 @@ def _mark_fitted(
     return params.with_sources(keys), new_design
 
 
-def _current(
+def current_values(
     params: HopperParams, design: DesignData, variables: Sequence[FitVariable]
 ) -> FloatArray:
+    """The values of ``variables`` in a parameter file (the inverse of :func:`apply`)."""
     out = []
     for v in variables:
         if v.name == "trunk_com_along":
