@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -20,20 +21,20 @@ from hopper_core.dynamics.design import (
 from hopper_core.params import default_params_path, load_params
 from hopper_core.params.design import load_design
 
-BUILDABLE = default_params_path().parent / "buildable.yaml"
+RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
 
 
-def test_packaged_file_fails_exactly_the_checks_issue_11_names() -> None:
+def test_issue3_reconstruction_fails_exactly_the_checks_issue_11_names() -> None:
     # The issue-3 Table 1 reproduces the paper's range/apex but is not buildable (issue 11).
-    report = design_check(params(), load_design())
+    report = design_check(load_params(RECONSTRUCTION), load_design(RECONSTRUCTION))
     failed = {
         c.name.split(" ")[0] + " " + c.name.split(" ")[1] for c in report.checks if not c.passed
     }
     assert failed == {"spring body", "spring hook", "gear 2-6:", "gear 3-5:", "trunk: COM"}
 
 
-def test_fitted_buildable_file_passes_every_design_check() -> None:
-    report = design_check(load_params(BUILDABLE), load_design(BUILDABLE))
+def test_packaged_file_passes_every_design_check() -> None:
+    report = design_check(params(), load_design())
     assert [c.name for c in report.checks if not c.passed] == []
     assert report.figures["total_mass_kg"] == pytest.approx(1.3, abs=1e-6)
 
@@ -64,15 +65,29 @@ def test_small_gears_and_a_trunk_com_off_the_trunk_fail() -> None:
     assert any(c.name.startswith("trunk: COM") and not c.passed for c in low_trunk.checks)
 
 
+def test_foot_joints_sit_on_the_foot_and_bar_joints_clear_the_ground() -> None:
+    p, d = params(), load_design()
+    ok = {c.name: c for c in design_check(p, d).checks}
+    assert ok["foot joint A: on the foot (distance outside)"].passed
+    below = design_check(p.replace(foot_ankle_elevation_rad=math.radians(-3.0)), d)
+    a = next(c for c in below.checks if c.name.startswith("foot joint A"))
+    assert not a.passed and a.value == pytest.approx(
+        -p.foot_ankle_distance_m * math.sin(math.radians(-3.0)), rel=1e-9
+    )
+    wide = design_check(p, dataclasses.replace(d, bar_width_m=0.2))
+    crouch = next(c for c in wide.checks if c.name.startswith("crouch:"))
+    assert not crouch.passed and crouch.limit == pytest.approx(0.1)
+
+
 def test_cli_exit_code_follows_the_checks(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["design-check", "--json", "--params", str(BUILDABLE)]) == 0
+    assert main(["design-check", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["passed"] is True and all(c["source"] for c in out["checks"])
-    assert main(["design-check"]) == 1
+    assert main(["design-check", "--params", str(RECONSTRUCTION)]) == 1
     capsys.readouterr()
-    tree = yaml.safe_load(BUILDABLE.read_text())
+    tree = yaml.safe_load(default_params_path().read_text())
     tree["design"]["gears"]["face_width_max"]["value"] = 0.0011
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(tree))

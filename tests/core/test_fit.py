@@ -12,7 +12,9 @@ from _dynamics_helpers import params
 
 from hopper_core.dynamics.fit import (
     FIT_VARIABLES,
+    FitObjective,
     FitResult,
+    current_values,
     fit,
     load_observations,
     residual_table,
@@ -23,6 +25,7 @@ from hopper_core.params import SPEC, default_params_path, load_params
 from hopper_core.params.design import load_design
 
 PAPER = default_params_path().parent / "observations" / "paper.yaml"
+RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
 
 
 def test_paper_observations_hold_the_papers_figures() -> None:
@@ -101,3 +104,23 @@ def test_written_file_loads_back(tmp_path: Path) -> None:
     write_params_file(out, params(), load_design(), ["test"])
     assert load_params(out) == params()
     assert load_design(out) == load_design()
+
+
+def test_shipped_file_is_a_feasible_fit_of_the_reconstruction() -> None:
+    # hopper-model fit --params reconstruction.yaml --observations paper.yaml writes
+    # hopper.yaml: the fixed entries are the start's, the free ones marked fitted and in bounds,
+    # and the fit's objective finds it feasible (design checks, energy balance).
+    shipped, design = params(), load_design()
+    start = load_params(RECONSTRUCTION)
+    fitted_keys = {k for k, note in shipped.source.items() if "hopper-model fit" in note}
+    by_field = {s.field: s.key for s in SPEC}
+    free = {by_field[v.name] for v in FIT_VARIABLES if v.name in by_field}
+    assert free <= fitted_keys
+    for spec in SPEC:
+        if spec.key not in fitted_keys and spec.key != "trunk.inertia":
+            assert getattr(shipped, spec.field) == getattr(start, spec.field), spec.key
+    x = current_values(shipped, design, FIT_VARIABLES)
+    for var, value in zip(FIT_VARIABLES, x, strict=True):
+        assert var.lower <= value <= var.upper, var.name
+    ev = FitObjective(shipped, design, load_observations(PAPER), FIT_VARIABLES).evaluate(x)
+    assert ev.error == "" and ev.violation == 0.0

@@ -25,7 +25,14 @@ def test_packaged_file_is_complete_and_sums_to_prototype_mass() -> None:
     assert set(p.source) == {s.key for s in SPEC}
     assert all(
         note.split(":")[0]
-        in {"reconstructed", "fitted", "fitted (kinematics)", "paper", "assembly branch"}
+        in {
+            "reconstructed",
+            "fitted",
+            "fitted (kinematics)",
+            "derived",
+            "paper",
+            "assembly branch",
+        }
         for note in p.source.values()
     )
 

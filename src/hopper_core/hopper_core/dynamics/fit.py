@@ -84,10 +84,10 @@ METRICS: dict[str, Callable[[HopResult], float]] = {
 #: Metrics that need the flight and landing (the others need only the stance).
 FLIGHT_METRICS = frozenset({"landing_x_m"})
 
-#: The fit's flight step (s): coarser than the default (62.5 us), which lands about 1 % short
-#: at 0.5 ms (docs/dynamics.md, flight-step table) at a tenth of the cost; enough to tell a
-#: foot that strikes the ground right after liftoff from one that lands a hop away.
-FIT_FLIGHT_STEP_S = 5e-4
+#: The fit's flight step (s): coarser than the default (62.5 us), at a quarter of the cost.
+#: 0.5 ms is not enough: it steps over a toe that strikes the ground 13 ms after liftoff (a
+#: fitted set landed 1.10 m away at 0.5 ms and 0.142 m at 0.25 ms and below; docs/dynamics.md).
+FIT_FLIGHT_STEP_S = 2.5e-4
 
 #: The model's validated accuracy (docs/dynamics.md, Validation): at the default step the
 #: stance's energy balance closes to this fraction of the spring energy, with the paper's
