@@ -5,18 +5,12 @@ from __future__ import annotations
 import functools
 
 from hopper_core.dynamics import HopResult, simulate_hop
-from hopper_core.params import HopperParams, default_params_path, load_params
+from hopper_core.params import HopperParams, load_params
 
 
 @functools.cache
 def params() -> HopperParams:
     return load_params()
-
-
-@functools.cache
-def reconstruction() -> HopperParams:
-    """The issue-3 reconstruction (``params/reconstruction.yaml``), the fit's start."""
-    return load_params(default_params_path().parent / "reconstruction.yaml")
 
 
 @functools.cache

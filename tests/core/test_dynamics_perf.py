@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from _dynamics_helpers import params, reconstruction
+from _dynamics_helpers import params
 
 from hopper_core.dynamics import IntegratorOptions, kernel
 from hopper_core.dynamics.hop import build_dynamics, initial_record
@@ -18,8 +18,7 @@ MODES = (
     ContactMode(airborne=False, flat=False, stick=False, sigma=-1),
 )
 
-#: Liftoff of the default takeoff before the speed-ups (allocating kernel, quadratic predictor),
-#: for the parameter file of that time (``params/reconstruction.yaml``).
+#: Liftoff of the default takeoff before the speed-ups (allocating kernel, quadratic predictor).
 LIFTOFF_T_BEFORE = 0.06808858412213302
 LIFTOFF_V_BEFORE = np.array(
     [
@@ -106,7 +105,7 @@ def test_predictor_extrapolates_cubics_exactly() -> None:
 
 
 def test_takeoff_equals_the_result_before_the_speedups() -> None:
-    p = reconstruction()
+    p = params()
     dyn = build_dynamics(p, 1.0, 9.81, 1.1, 0.7)
     start = initial_record(dyn, p, 1.0)
     opts = IntegratorOptions()

@@ -25,7 +25,7 @@ from hopper_core.params import SPEC, default_params_path, load_params
 from hopper_core.params.design import load_design
 
 PAPER = default_params_path().parent / "observations" / "paper.yaml"
-RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
+BUILDABLE = default_params_path().parent / "buildable.yaml"
 
 
 def test_paper_observations_hold_the_papers_figures() -> None:
@@ -106,21 +106,20 @@ def test_written_file_loads_back(tmp_path: Path) -> None:
     assert load_design(out) == load_design()
 
 
-def test_shipped_file_is_a_feasible_fit_of_the_reconstruction() -> None:
-    # hopper-model fit --params reconstruction.yaml --observations paper.yaml writes
-    # hopper.yaml: the fixed entries are the start's, the free ones marked fitted and in bounds,
-    # and the fit's objective finds it feasible (design checks, energy balance).
-    shipped, design = params(), load_design()
-    start = load_params(RECONSTRUCTION)
-    fitted_keys = {k for k, note in shipped.source.items() if "hopper-model fit" in note}
+def test_buildable_file_is_a_feasible_fit_of_the_packaged_file() -> None:
+    # hopper-model fit --observations paper.yaml --out buildable.yaml (started from the
+    # packaged file): the fixed entries are the start's, the free ones marked fitted and in
+    # bounds, and the fit's objective finds it feasible (design checks, energy balance).
+    fitted, design = load_params(BUILDABLE), load_design(BUILDABLE)
+    start = params()
+    fitted_keys = {k for k, note in fitted.source.items() if "hopper-model fit" in note}
     by_field = {s.field: s.key for s in SPEC}
-    free = {by_field[v.name] for v in FIT_VARIABLES if v.name in by_field}
-    assert free <= fitted_keys
+    assert {by_field[v.name] for v in FIT_VARIABLES if v.name in by_field} <= fitted_keys
     for spec in SPEC:
         if spec.key not in fitted_keys and spec.key != "trunk.inertia":
-            assert getattr(shipped, spec.field) == getattr(start, spec.field), spec.key
-    x = current_values(shipped, design, FIT_VARIABLES)
+            assert getattr(fitted, spec.field) == getattr(start, spec.field), spec.key
+    x = current_values(fitted, design, FIT_VARIABLES)
     for var, value in zip(FIT_VARIABLES, x, strict=True):
         assert var.lower <= value <= var.upper, var.name
-    ev = FitObjective(shipped, design, load_observations(PAPER), FIT_VARIABLES).evaluate(x)
+    ev = FitObjective(fitted, design, load_observations(PAPER), FIT_VARIABLES).evaluate(x)
     assert ev.error == "" and ev.violation == 0.0

@@ -159,11 +159,11 @@ def update_readme(readme: Path, table: str) -> None:
 
 
 def default_files() -> list[tuple[str, Path]]:
-    """The packaged file and the reconstruction it was fitted from."""
+    """The packaged file and the best buildable set the fit found (``buildable.yaml``)."""
     here = default_params_path()
     return [
         ("shipped `hopper.yaml`", here),
-        ("issue-3 `reconstruction.yaml`", here.parent / "reconstruction.yaml"),
+        ("buildable fit `buildable.yaml`", here.parent / "buildable.yaml"),
     ]
 
 
