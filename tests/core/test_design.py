@@ -12,6 +12,7 @@ import yaml
 from _dynamics_helpers import params
 
 from hopper_core.cli.model import main
+from hopper_core.dynamics import table
 from hopper_core.dynamics.design import (
     GEAR_ALLOWABLE_PA,
     design_check,
@@ -93,3 +94,12 @@ def test_cli_exit_code_follows_the_checks(
     bad.write_text(yaml.safe_dump(tree))
     assert main(["design-check", "--params", str(bad)]) == 1
     assert "FAIL" in capsys.readouterr().out
+
+
+def test_readme_table_is_the_models() -> None:
+    # The README's paper-vs-model table is generated (python -m hopper_core.dynamics.table
+    # --readme README.md); a model or parameter change without regenerating it fails here.
+    readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    begin, end = readme.index(table.BEGIN), readme.index(table.END)
+    shown = readme[begin + len(table.BEGIN) : end].strip()
+    assert shown == table.paper_table(table.default_files())
