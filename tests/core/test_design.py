@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -11,6 +12,7 @@ import yaml
 from _dynamics_helpers import params
 
 from hopper_core.cli.model import main
+from hopper_core.dynamics import table
 from hopper_core.dynamics.design import (
     GEAR_ALLOWABLE_PA,
     design_check,
@@ -64,6 +66,20 @@ def test_small_gears_and_a_trunk_com_off_the_trunk_fail() -> None:
     assert any(c.name.startswith("trunk: COM") and not c.passed for c in low_trunk.checks)
 
 
+def test_foot_joints_sit_on_the_foot_and_bar_joints_clear_the_ground() -> None:
+    p, d = params(), load_design()
+    ok = {c.name: c for c in design_check(p, d).checks}
+    assert ok["foot joint A: on the foot (distance outside)"].passed
+    below = design_check(p.replace(foot_ankle_elevation_rad=math.radians(-3.0)), d)
+    a = next(c for c in below.checks if c.name.startswith("foot joint A"))
+    assert not a.passed and a.value == pytest.approx(
+        -p.foot_ankle_distance_m * math.sin(math.radians(-3.0)), rel=1e-9
+    )
+    wide = design_check(p, dataclasses.replace(d, bar_width_m=0.2))
+    crouch = next(c for c in wide.checks if c.name.startswith("crouch:"))
+    assert not crouch.passed and crouch.limit == pytest.approx(0.1)
+
+
 def test_cli_exit_code_follows_the_checks(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -78,3 +94,12 @@ def test_cli_exit_code_follows_the_checks(
     bad.write_text(yaml.safe_dump(tree))
     assert main(["design-check", "--params", str(bad)]) == 1
     assert "FAIL" in capsys.readouterr().out
+
+
+def test_readme_table_is_the_models() -> None:
+    # The README's paper-vs-model table is generated (python -m hopper_core.dynamics.table
+    # --readme README.md); a model or parameter change without regenerating it fails here.
+    readme = (Path(__file__).parents[2] / "README.md").read_text(encoding="utf-8")
+    begin, end = readme.index(table.BEGIN), readme.index(table.END)
+    shown = readme[begin + len(table.BEGIN) : end].strip()
+    assert shown == table.paper_table(table.default_files())

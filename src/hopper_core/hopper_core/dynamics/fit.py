@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import yaml
-from scipy.optimize import differential_evolution
+from scipy.optimize import differential_evolution, minimize
 
 from hopper_core.dynamics.design import DesignReport, design_check
 from hopper_core.dynamics.hop import HopResult, simulate_hop
@@ -36,7 +36,10 @@ from hopper_core.params.design import DESIGN_SPEC, DesignData
 from hopper_core.timebase import Clock
 
 __all__ = [
+    "ENERGY_BALANCE_TOL",
+    "FIT_FLIGHT_STEP_S",
     "FIT_VARIABLES",
+    "FLIGHT_METRICS",
     "INFEASIBLE_COST",
     "METRICS",
     "FitObjective",
@@ -44,6 +47,7 @@ __all__ = [
     "FitVariable",
     "Observation",
     "ObservedHop",
+    "current_values",
     "fit",
     "load_observations",
     "residual_table",
@@ -73,7 +77,22 @@ METRICS: dict[str, Callable[[HopResult], float]] = {
     "trunk_rotation_deg": lambda r: math.degrees(r.trunk_rotation_rad),
     "kinetic_energy_j": lambda r: r.kinetic_energy_j,
     "normal_force_rise": _fn_rise,
+    "liftoff_tilt_deg": lambda r: math.degrees(float(r.series.q1[-1])),
+    "landing_x_m": lambda r: r.landing_x_m,
 }
+
+#: Metrics that need the flight and landing (the others need only the stance).
+FLIGHT_METRICS = frozenset({"landing_x_m"})
+
+#: The fit's flight step (s): coarser than the default (62.5 us), at a quarter of the cost.
+#: 0.5 ms is not enough: it steps over a toe that strikes the ground 13 ms after liftoff (a
+#: fitted set landed 1.10 m away at 0.5 ms and 0.142 m at 0.25 ms and below; docs/dynamics.md).
+FIT_FLIGHT_STEP_S = 2.5e-4
+
+#: The model's validated accuracy (docs/dynamics.md, Validation): at the default step the
+#: stance's energy balance closes to this fraction of the spring energy, with the paper's
+#: friction and without friction. A fitted set the model cannot resolve to it is refused.
+ENERGY_BALANCE_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -196,9 +215,14 @@ class FitVariable:
         return self.name.removeprefix("design.")
 
 
-#: The free entries and their bounds (SI: m, rad, N/m). The kinematic entries stay fixed so the
-#: trunk keeps its near-translation; the trunk COM moves inside the trunk's box
-#: (``trunk_com_along``/``_across`` map onto com_distance/com_angle and the inertia).
+#: The free entries and their bounds (SI: m, rad, N/m). Every reconstructed or fitted entry that
+#: shapes the stance is free: the springs, the 6'' extension, the foot's layout (the ankle A and
+#: the gear pivot G on the foot, both kept on it by a design check; the paper's Figure 2, which
+#: placed them, is lost), the crouch (the gear phases and the pawl's lock angle), bar 6 and the
+#: trunk COM inside the trunk's box (``trunk_com_along``/``_across`` map onto
+#: com_distance/com_angle and the inertia), the trunk gear centre distance and the spring wire.
+#: The paper's own figures (the masses summing to 1.3 kg, two springs) and the kangaroo bar
+#: lengths (foot, shank, thigh, trunk) stay fixed.
 FIT_VARIABLES: tuple[FitVariable, ...] = (
     FitVariable("k_npm", 100.0, 3000.0),
     FitVariable("l0_m", 0.03, 0.16),
@@ -206,10 +230,15 @@ FIT_VARIABLES: tuple[FitVariable, ...] = (
     FitVariable("theta66pp_rad", math.radians(-60.0), math.radians(60.0)),
     FitVariable("foot_ankle_distance_m", 0.015, 0.06),
     FitVariable("foot_ankle_elevation_rad", math.radians(0.0), math.radians(40.0)),
+    FitVariable("foot_gear_pivot_distance_m", 0.030, 0.060),
+    FitVariable("foot_gear_pivot_elevation_rad", math.radians(0.0), math.radians(40.0)),
+    FitVariable("c1_rad", math.radians(40.0), math.radians(105.0)),
+    FitVariable("c2_rad", math.radians(-515.0), math.radians(-455.0)),
+    FitVariable("lock_rad", math.radians(98.0), math.radians(138.0)),
+    FitVariable("l6_m", 0.085, 0.115),
     FitVariable("trunk_com_along", 0.02, 0.18),
     FitVariable("trunk_com_across", -0.03, 0.03),
     FitVariable("l4_m", 0.010, 0.024),
-    FitVariable("foot_gear_pivot_distance_m", 0.040, 0.052),
     FitVariable("design.wire_d_m", 0.8e-3, 2.0e-3),
     FitVariable("design.coil_mean_d_m", 6e-3, 16e-3),
 )
@@ -283,24 +312,44 @@ class FitObjective:
     options: IntegratorOptions = field(default_factory=IntegratorOptions)
 
     def evaluate(self, x: Sequence[float] | FloatArray) -> Evaluation:
-        """Simulate every observed hop and the design checks at ``x``."""
+        """Simulate every observed hop, the design checks and the model's accuracy at ``x``.
+
+        Hops with a flight metric (:data:`FLIGHT_METRICS`) also fly, at
+        :data:`FIT_FLIGHT_STEP_S`. The first hop's stance, and the same stance without
+        friction, must close their energy balance to :data:`ENERGY_BALANCE_TOL` of the spring
+        energy; each excess counts as a design violation (relative to the tolerance).
+        """
+        flight_opts = dataclasses.replace(self.options, flight_step_s=FIT_FLIGHT_STEP_S)
         try:
             p, d = apply(self.params, self.design, self.variables, x)
             report: DesignReport = design_check(p, d, options=self.options)
             residuals: list[float] = []
             values: list[float] = []
-            for hop in self.hops:
+            accuracy: list[float] = []
+            for i, hop in enumerate(self.hops):
+                fly = any(o.metric in FLIGHT_METRICS for o in hop.observations)
                 res = simulate_hop(
-                    p, hop.charge, hop.gravity, hop.mu_s, hop.mu_d, self.options, flight=False
+                    p,
+                    hop.charge,
+                    hop.gravity,
+                    hop.mu_s,
+                    hop.mu_d,
+                    flight_opts if fly else self.options,
+                    flight=fly,
                 )
                 for o in hop.observations:
                     v = METRICS[o.metric](res)
                     values.append(v)
                     residuals.append(o.residual(v))
+                if i == 0:
+                    free = simulate_hop(
+                        p, hop.charge, hop.gravity, 0.0, 0.0, self.options, flight=False
+                    )
+                    accuracy = [abs(r.energy_error_j) / r.spring_energy_j for r in (res, free)]
         except HopperError as e:
             return Evaluation(INFEASIBLE_COST * 10.0, (), (), math.inf, str(e))
         cost = float(sum(r * r for r in residuals))
-        viol = report.violation
+        viol = report.violation + sum(max(a / ENERGY_BALANCE_TOL - 1.0, 0.0) for a in accuracy)
         if viol > 0.0:
             cost = INFEASIBLE_COST * (1.0 + viol)
         return Evaluation(cost, tuple(residuals), tuple(values), viol)
@@ -323,6 +372,8 @@ class FitResult:
     wall_time_s: float | None
     seed: int
     message: str
+    converged: bool = False
+    polish_evaluations: int = 0
 
 
 def fit(  # noqa: PLR0917
@@ -338,18 +389,24 @@ def fit(  # noqa: PLR0917
     workers: int | None = None,
     clock: Clock | None = None,
     progress: Callable[[int, float], None] | None = None,
+    tol: float = 0.01,
+    polish_evaluations: int = 1000,
 ) -> FitResult:
     """Fit ``variables`` to ``hops`` (differential evolution, seeded) on ``executor``.
 
     The start (the file's own values, clipped into the bounds) joins the initial population.
-    ``clock`` (monotonic, passed in) times the search; ``progress(generation, best_cost)`` is
-    called after each generation.
+    The search stops when the population has converged (the spread of its costs within
+    ``tol`` of their mean, SciPy's criterion) or after ``max_generations``; a bounded
+    Nelder–Mead polish of at most ``polish_evaluations`` (0: none) then refines the best
+    candidate (in this process; it keeps a candidate only if it is not worse, so a polish
+    never trades a design check for a residual). ``clock`` (monotonic, passed in) times the
+    search; ``progress(generation, best_cost)`` is called after each generation.
     """
     opts = options or IntegratorOptions()
     objective = FitObjective(params, design, tuple(hops), tuple(variables), opts)
     bounds = [(v.lower, v.upper) for v in variables]
     x0 = np.clip(
-        _current(params, design, variables), [b[0] for b in bounds], [b[1] for b in bounds]
+        current_values(params, design, variables), [b[0] for b in bounds], [b[1] for b in bounds]
     )
     counter = {"n": 0, "gen": 0}
 
@@ -370,7 +427,7 @@ def fit(  # noqa: PLR0917
         bounds,
         maxiter=max_generations,
         popsize=popsize,
-        tol=1e-6,
+        tol=tol,
         rng=np.random.default_rng(seed),
         x0=x0,
         polish=False,
@@ -379,13 +436,45 @@ def fit(  # noqa: PLR0917
         callback=callback,
         init="latinhypercube",
     )
-    best = tuple(float(v) for v in out.x)
+    best_x = np.asarray(out.x, dtype=np.float64)
+    best_cost = float(out.fun)
+    message = f"differential evolution: {out.message}"
+    n_polish = 0
+    if polish_evaluations > 0:
+        pol = minimize(
+            objective,
+            best_x,
+            method="Nelder-Mead",
+            bounds=bounds,
+            options={
+                "maxfev": polish_evaluations,
+                "xatol": 1e-7,
+                "fatol": 1e-6,
+                "adaptive": True,
+            },
+        )
+        n_polish = int(pol.nfev)
+        message += f"; Nelder-Mead polish: {pol.message}"
+        if float(pol.fun) <= best_cost:
+            best_x, best_cost = np.asarray(pol.x, dtype=np.float64), float(pol.fun)
+    best = tuple(float(v) for v in best_x)
     ev = objective.evaluate(best)
     p, d = apply(params, design, variables, best)
     p, d = _mark_fitted(p, d, variables, f"fitted: hopper-model fit (seed {seed})")
     wall = clock.monotonic() - t0 if clock is not None and t0 is not None else None
     return FitResult(
-        p, d, best, ev, start, counter["n"] + 2, counter["gen"], wall, seed, str(out.message)
+        p,
+        d,
+        best,
+        ev,
+        start,
+        counter["n"] + n_polish + 2,
+        counter["gen"],
+        wall,
+        seed,
+        message,
+        converged=bool(out.success),
+        polish_evaluations=n_polish,
     )
 
 
@@ -409,9 +498,10 @@ def _mark_fitted(
     return params.with_sources(keys), new_design
 
 
-def _current(
+def current_values(
     params: HopperParams, design: DesignData, variables: Sequence[FitVariable]
 ) -> FloatArray:
+    """The values of ``variables`` in a parameter file (the inverse of :func:`apply`)."""
     out = []
     for v in variables:
         if v.name == "trunk_com_along":
@@ -449,8 +539,17 @@ def residual_table(hops: Sequence[ObservedHop], ev: Evaluation) -> list[dict[str
     return rows
 
 
+def _number(value: float) -> str:
+    """9 significant digits that YAML 1.1 reads back as a float (``1e-09`` is a string there)."""
+    shown = f"{value:.9g}"
+    mantissa, e, exponent = shown.partition("e")
+    if e and "." not in mantissa:
+        shown = f"{mantissa}.0e{exponent}"
+    return shown
+
+
 def _entry(value: Any, unit: str, source: str) -> str:
-    shown = json.dumps(value) if isinstance(value, str) else f"{value:.9g}"
+    shown = json.dumps(value) if isinstance(value, str) else _number(float(value))
     return f"{{value: {shown}, unit: {json.dumps(unit)}, source: {json.dumps(source)}}}"
 
 
