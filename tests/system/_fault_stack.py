@@ -257,9 +257,10 @@ class Stack:
         self.start_sim()
         self.start_launcher()
         self.spin_for(
-            lambda: self.phase() == P.PHASE_IDLE and all(self.pid(n) for n in ONBOARD),
+            lambda: self.phase() not in (-1, P.PHASE_UNKNOWN) and all(self.pid(n) for n in ONBOARD),
             "the stack never got ready",
         )
+        self.to_rest(want_locked=False, charge=0.0)  # a world late at start-up faulted it
         self.spin_for(lambda: bool(self.budgets) and self.budgets[-1].hop_allowed, "no budget")
 
     def pid(self, name: str) -> int | None:
@@ -361,6 +362,9 @@ class Stack:
                 elif code == ErrorCode.HARDWARE_FAULT and "still active" in message:
                     self.pause()
                     continue
+                elif code == ErrorCode.WRONG_PHASE and "no fault to reset" in message:
+                    self.pause()  # the FAULT seen was an old state: the cycle left it already
+                    continue
             elif s.phase == P.PHASE_LOCKED and (
                 not want_locked or not abs(s.charge_level - charge) <= requests.CHARGE_TOLERANCE
             ):
@@ -412,7 +416,10 @@ class Stack:
         return False
 
     def pause(self, states: int = 4) -> None:
-        """Until a few more hopper/state messages came (what the last request did shows)."""
+        """Until a hopper/state published after now came, and a few more (what the last request
+        did shows: on a loaded machine the probe may still be working through older ones)."""
+        now = time.time()
+        self.until(lambda: self.fresh_state(now) is not None)
         n = self.state_count
         self.until(lambda: self.state_count >= n + states)
 
