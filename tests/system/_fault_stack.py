@@ -410,7 +410,7 @@ class Stack:
         cycle faults, as it must. Noted (in the figures), then reset; an internal error is
         never excused."""
         s = self.last
-        if s is not None and s.phase == P.PHASE_FAULT and s.fault_code != P.FAULT_INTERNAL:
+        if s is not None and s.fault_code not in (P.FAULT_NONE, P.FAULT_INTERNAL):
             self.notes.append(f"fault: {s.fault_text}")
             return True
         return False
