@@ -486,5 +486,6 @@ class Stack:
                 }
                 for k in self.kills
             ]
-            + [{"notes": self.notes}]
+            + [{"notes": self.notes}],
+            default=str,  # a kill interrupted half way still has its bag paths in its notes
         )
