@@ -257,9 +257,10 @@ class Stack:
         self.start_sim()
         self.start_launcher()
         self.spin_for(
-            lambda: self.phase() == P.PHASE_IDLE and all(self.pid(n) for n in ONBOARD),
+            lambda: self.phase() not in (-1, P.PHASE_UNKNOWN) and all(self.pid(n) for n in ONBOARD),
             "the stack never got ready",
         )
+        self.to_rest(want_locked=False, charge=0.0)  # a world late at start-up faulted it
         self.spin_for(lambda: bool(self.budgets) and self.budgets[-1].hop_allowed, "no budget")
 
     def pid(self, name: str) -> int | None:
@@ -362,6 +363,9 @@ class Stack:
                 elif code == ErrorCode.HARDWARE_FAULT and "still active" in message:
                     self.pause()
                     continue
+                elif code == ErrorCode.WRONG_PHASE and "no fault to reset" in message:
+                    self.pause()  # the FAULT seen was an old state: the cycle left it already
+                    continue
             elif s.phase == P.PHASE_LOCKED and (
                 not want_locked or not abs(s.charge_level - charge) <= requests.CHARGE_TOLERANCE
             ):
@@ -407,13 +411,16 @@ class Stack:
         cycle faults, as it must. Noted (in the figures), then reset; an internal error is
         never excused."""
         s = self.last
-        if s is not None and s.phase == P.PHASE_FAULT and s.fault_code != P.FAULT_INTERNAL:
+        if s is not None and s.fault_code not in (P.FAULT_NONE, P.FAULT_INTERNAL):
             self.notes.append(f"fault: {s.fault_text}")
             return True
         return False
 
     def pause(self, states: int = 4) -> None:
-        """Until a few more hopper/state messages came (what the last request did shows)."""
+        """Until a hopper/state published after now came, and a few more (what the last request
+        did shows: on a loaded machine the probe may still be working through older ones)."""
+        now = time.time()
+        self.until(lambda: self.fresh_state(now) is not None)
         n = self.state_count
         self.until(lambda: self.state_count >= n + states)
 
@@ -480,5 +487,6 @@ class Stack:
                 }
                 for k in self.kills
             ]
-            + [{"notes": self.notes}]
+            + [{"notes": self.notes}],
+            default=str,  # a kill interrupted half way still has its bag paths in its notes
         )
