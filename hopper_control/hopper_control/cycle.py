@@ -160,6 +160,14 @@ class CycleNodeConfig:
         "",
         "append-only fsync'd event log (JSON lines: phases, refusals, faults, hops); empty = none",
     )
+    budget_timeout_s: float = param(
+        5.0,
+        "s",
+        "power/budget older than this (steady clock) is unknown, and a charge is refused until "
+        "a new one arrives; a graph without a power monitor never sends one and is not limited",
+        0.5,
+        3600.0,
+    )
 
     def __post_init__(self) -> None:
         check(self)
@@ -226,6 +234,9 @@ class CycleNode(Node):
             except OSError as e:
                 self.get_logger().error(f"event log not opened: {e}")
         self._energy_ok = True
+        self._budget_timeout_s = float(p.budget_timeout_s)
+        self._budget_seen_steady: float | None = None  # None: no power monitor has spoken
+        self._budget_stale_said = False
         self._hop_count = self._record.hop_count if self._record is not None else 0
         self._unseen_release = UnseenRelease()
         self._prediction: Future[HopResult] | None = None
@@ -343,6 +354,31 @@ class CycleNode(Node):
 
     def _on_budget(self, msg: EnergyBudget) -> None:
         self._energy_ok = msg.hop_allowed
+        self._budget_seen_steady = self._steady_s()
+
+    def _budget_silent_s(self) -> float | None:
+        """How long a power monitor that spoke has been silent beyond budget_timeout_s; None
+        while its budget is fresh (or none ever came)."""
+        seen = self._budget_seen_steady
+        if seen is None:
+            return None
+        silent = self._steady_s() - seen
+        return silent if silent > self._budget_timeout_s else None
+
+    def _energy_allows(self, steady: float) -> bool:
+        """The last budget's verdict while it is fresh; False once a power monitor went silent
+        (its last word may be stale: unknown is not a yes)."""
+        seen = self._budget_seen_steady
+        if seen is None:
+            return True
+        fresh = steady - seen <= self._budget_timeout_s
+        if not fresh and not self._budget_stale_said:
+            self._refuse(
+                f"power/budget silent for {steady - seen:.1f} s: the energy is unknown, charges "
+                "are refused until a budget arrives"
+            )
+        self._budget_stale_said = not fresh
+        return self._energy_ok and fresh
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -379,7 +415,7 @@ class CycleNode(Node):
             servos_online=online,
             board_link_up=board_fresh and board.link_up,
             deadman=self._teleop.deadman(steady),
-            energy_ok=self._energy_ok,
+            energy_ok=self._energy_allows(steady),
             steady_s=steady,
             screw_turned_rad=self._screw_turn.total_rad,
         )
@@ -679,7 +715,10 @@ class CycleNode(Node):
         try:
             self._ctl.start(operation, sensors, **kwargs)
         except TransitionRefusedError as e:
-            return self._refused(*requests.refusal(word, ctl.phase, e.code, e.reason))
+            reason = e.reason
+            if e.code is CoreErrorCode.ENERGY_LOW and self._budget_silent_s() is not None:
+                reason = f"the energy is unknown: power/budget silent for {self._budget_silent_s():.1f} s"
+            return self._refused(*requests.refusal(word, ctl.phase, e.code, reason))
         except CommandError as e:
             code = CoreErrorCode.BUSY if ctl.busy else CoreErrorCode.INVALID_ARGUMENT
             return self._refused(*requests.refusal(word, ctl.phase, code, str(e), ctl.busy))

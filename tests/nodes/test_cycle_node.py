@@ -16,6 +16,7 @@ from hopper_control.cycle import CycleNode
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
+    EnergyBudget,
     ErrorCode,
     HopperState,
     ServoState,
@@ -187,3 +188,32 @@ def test_silent_drivers_fault_the_cycle(
     assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_FAULT, 3.0)
     assert states[-1].fault_code in (HopperState.FAULT_BOARD_LINK, HopperState.FAULT_SERVO_OFFLINE)
     assert states[-1].fault_text
+
+
+def test_a_silent_power_monitor_makes_the_energy_unknown_and_charges_refused(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    sim, cycle, probe = rig(ros_context, executor)
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    budget = probe.create_publisher(EnergyBudget, "power/budget", 10)
+    client = probe.create_client(Charge, "hopper/charge")
+    assert spin_until(
+        executor, lambda: bool(states) and states[-1].phase == HopperState.PHASE_IDLE, 10.0
+    )
+    # One budget that allows a hop, then silence beyond budget_timeout_s (steady clock): the
+    # last word of a dead power monitor is not trusted.
+    budget.publish(EnergyBudget(hop_allowed=True))
+    assert spin_until(executor, lambda: cycle._budget_seen_steady is not None, 5.0)
+    timeout_s = cycle._budget_timeout_s
+    seen = cycle._budget_seen_steady
+    assert spin_until(executor, lambda: cycle._steady_s() - seen > timeout_s, timeout_s + 30.0)
+    refused = call(executor, client, Charge.Request(charge_level=0.5), 10.0)
+    assert refused.error_code == ErrorCode.ENERGY_LOW, refused
+    assert "the energy is unknown: power/budget silent" in refused.error_msg, refused
+    # A power monitor that speaks again: budgets keep coming while the charge is asked for.
+    probe.create_timer(0.05, lambda: budget.publish(EnergyBudget(hop_allowed=True)))
+    assert spin_until(executor, lambda: cycle._energy_allows(cycle._steady_s()), 10.0)
+    served = call(executor, client, Charge.Request(charge_level=0.3), 60.0)
+    assert served.error_code == ErrorCode.NONE, served
+    del sim
