@@ -373,7 +373,8 @@ class CycleNode(Node):
             return True
         fresh = steady - seen <= self._budget_timeout_s
         if not fresh and not self._budget_stale_said:
-            self._refuse(
+            # Not a refusal (no one asked for anything yet): said once, in the log.
+            self.get_logger().warning(
                 f"power/budget silent for {steady - seen:.1f} s: the energy is unknown, charges "
                 "are refused until a budget arrives"
             )
