@@ -592,11 +592,14 @@ class CycleNode(Node):
             fault_text=ctl.fault_text,
             saved_at_s=self._now_s(),
         )
-        path = self._state_file
+        # On this thread, not the writer's: the record (hop count, phase) must be on disk before
+        # the next command goes out (a kill -9 in RELEASE must not lose the hop; fault matrix).
+        try:
+            save_record(self._state_file, record)
+        except OSError as e:
+            self._state_not_written(f"durable state write failed: {e}")
+            return
         self._saved_key = key
-        self._writer.submit(
-            "durable state write", lambda: save_record(path, record), self._state_not_written
-        )
 
     def _state_not_written(self, text: str) -> None:
         """(writer thread) A state write failed: the next tick says so and writes again."""
