@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -25,6 +26,8 @@ HOPPER = [sys.executable, "-m", "hopper_bringup.operator_cli", "--json", "--time
 
 #: The stack's ROS domain (the per-test domain fixture must not move the CLI off it).
 STACK_ENV: dict[str, str] = {}
+#: Where the stack's output goes (shown when a check fails).
+STACK_LOG: dict[str, Path] = {}
 
 
 def hopper(*args: str, timeout: float = 400.0) -> tuple[int, dict[str, Any]]:
@@ -47,6 +50,8 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[subprocess.Popen
     domain = claim(int(os.environ["HOPPER_TEST_DOMAIN_ID"]) + 57)
     STACK_ENV["ROS_DOMAIN_ID"] = str(domain)
     out_dir = tmp_path_factory.mktemp("bag")
+    STACK_LOG["path"] = out_dir.parent / "stack.log"
+    log = STACK_LOG["path"].open("w")
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -60,8 +65,8 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[subprocess.Popen
             "-p",
             f"recorder.output_dir:={out_dir}",
         ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stdout=log,
+        stderr=subprocess.STDOUT,
         text=True,
         env={**os.environ, **STACK_ENV},
     )
@@ -74,18 +79,27 @@ def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[subprocess.Popen
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+        log.close()
         release(domain)
 
 
+def stack_log_tail(chars: int = 4000) -> str:
+    """The end of the stack's own output (the launcher and every node), for a failure message."""
+    path = STACK_LOG.get("path")
+    return path.read_text(errors="replace")[-chars:] if path and path.exists() else "(no log)"
+
+
 def wait_ready() -> dict[str, Any]:
+    """Status until the robot is ready: 8 tries of up to 20 s each (a stack starts in ~10 s)."""
     status: dict[str, Any] = {}
-    for _ in range(20):
-        rc, status = hopper("status")
+    for _ in range(8):
+        rc, status = hopper("--timeout", "20", "status", timeout=60)
         if rc == 0 and status["phase"] in ("idle", "locked"):
             return status
-    raise AssertionError(f"the robot never got ready: {status}")
+    raise AssertionError(f"the robot never got ready: {status}\n{stack_log_tail()}")
 
 
+@pytest.mark.timeout(600)  # a guard on processes: the session is ~3 min alone, more under load
 def test_operator_session(stack: subprocess.Popen[str]) -> None:
     status = wait_ready()
     assert stack.poll() is None
