@@ -141,6 +141,14 @@ class CycleNodeConfig:
         0.1,
         3600.0,
     )
+    prediction_timeout_s: float = param(
+        60.0,
+        "s",
+        "a takeoff prediction (the model in a child process) not in after this (steady clock) "
+        "ends the hop with TIMEOUT, the spring still locked",
+        1.0,
+        3600.0,
+    )
     teleop_skew_s: float = param(
         2.0,
         "s",
@@ -241,6 +249,8 @@ class CycleNode(Node):
         self._unseen_release = UnseenRelease()
         self._prediction: Future[HopResult] | None = None
         self._prediction_run = 0
+        self._prediction_timeout_s = float(p.prediction_timeout_s)
+        self._prediction_since_steady = math.nan
         self._predicted: HopResult | None = None
         # The model runs in a child process started when a hop begins and stopped when its
         # prediction is in: numba never loads into the onboard process.
@@ -613,6 +623,7 @@ class CycleNode(Node):
             self._predictor.warm()  # the child loads the kernel while the spring charges
         if ctl.awaiting_prediction and self._prediction is None:
             self._prediction_run = self._ctl.run_id
+            self._prediction_since_steady = self._steady_s()
             self._prediction = self._predictor.submit(
                 self._hopper,
                 self._ctl.charge_level,
@@ -625,6 +636,9 @@ class CycleNode(Node):
                 self._predictor.stop()  # the hop is over (or was aborted): let the child go
             return
         if not self._prediction.done():
+            waited = self._steady_s() - self._prediction_since_steady
+            if waited > self._prediction_timeout_s:
+                self._prediction_timed_out(waited)
             return
         future, self._prediction = self._prediction, None
         self._predictor.stop()
@@ -660,6 +674,20 @@ class CycleNode(Node):
             apex_m=result.apex_m,
         )
         self._event("energy", self._hop_count + 1, spring_j=result.spring_energy_j)
+
+    def _prediction_timed_out(self, waited_s: float) -> None:
+        """The model's child did not answer in time (a hung or starved process): it is killed
+        and the hop ends with TIMEOUT before the pawl trips; the spring stays locked."""
+        self._prediction = None
+        self._predictor.stop(kill=True)
+        text = (
+            f"no takeoff prediction after {waited_s:.1f} s (prediction_timeout_s "
+            f"{self._prediction_timeout_s:g}): the pawl was not tripped"
+        )
+        self._refuse(text, ErrorCode.TIMEOUT)
+        sensors = self.sensors()
+        if sensors is not None and self._ctl.awaiting_prediction:
+            self._ctl.abort(sensors, text, CoreErrorCode.TIMEOUT)
 
     def _resolve_waiters(self) -> None:
         if self._ctl.phase is not self._last_phase or self._ctl.outcome is not None:

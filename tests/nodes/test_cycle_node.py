@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from concurrent.futures import Future
 from typing import Any
 
 from _ros_helpers import fast_servo_table, spin_until
@@ -29,13 +30,18 @@ from hopper_sim.sim_node import SimNode
 STROKE_S = 4.0  # s; with time_scale 5 the command latency is a realistic share of the stroke
 
 
-def rig(ctx: Context, executor: SingleThreadedExecutor) -> tuple[SimNode, CycleNode, Node]:
+def rig(
+    ctx: Context,
+    executor: SingleThreadedExecutor,
+    cycle_params: tuple[Parameter, ...] = (),
+    time_scale: float = 5.0,
+) -> tuple[SimNode, CycleNode, Node]:
     # One servo table for both: the simulator and the cycle derive the same stroke from it.
     table = fast_servo_table(STROKE_S)
     sim = SimNode(
         context=ctx,
         parameter_overrides=[
-            Parameter("time_scale", value=5.0),
+            Parameter("time_scale", value=time_scale),
             Parameter("servo_table", value=table),
         ],
     )
@@ -44,6 +50,7 @@ def rig(ctx: Context, executor: SingleThreadedExecutor) -> tuple[SimNode, CycleN
         parameter_overrides=[
             Parameter("use_sim_time", value=True),
             Parameter("servo_table", value=table),
+            *cycle_params,
         ],
     )
     probe = Node("probe", context=ctx)
@@ -131,7 +138,9 @@ def test_release_when_not_armed_and_bad_charge_are_refused(
 def test_charge_service_returns_when_armed(
     ros_context: Context, executor: SingleThreadedExecutor
 ) -> None:
-    _sim, _cycle, probe = rig(ros_context, executor)
+    # At the robot's own rate (1x): the stop lands within a tick or two of the level asked
+    # for. (Faster than real time a late tick on a loaded machine lets the screw run on.)
+    _sim, _cycle, probe = rig(ros_context, executor, time_scale=1.0)
     states: list[HopperState] = []
     probe.create_subscription(HopperState, "hopper/state", states.append, 50)
     assert spin_until(
@@ -188,6 +197,54 @@ def test_silent_drivers_fault_the_cycle(
     assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_FAULT, 3.0)
     assert states[-1].fault_code in (HopperState.FAULT_BOARD_LINK, HopperState.FAULT_SERVO_OFFLINE)
     assert states[-1].fault_text
+
+
+class HungPredictor:
+    """A prediction child that never answers (hung, or starved on a loaded machine)."""
+
+    def __init__(self) -> None:
+        self.alive = False
+        self.stopped: list[bool] = []
+
+    def warm(self) -> None:
+        self.alive = True
+
+    def submit(self, *args: Any) -> Future[Any]:
+        self.alive = True
+        return Future()  # never done
+
+    def stop(self, kill: bool = False) -> None:
+        self.alive = False
+        self.stopped.append(kill)
+
+
+def test_a_prediction_that_never_comes_ends_the_hop_with_timeout_unreleased(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    sim, cycle, probe = rig(ros_context, executor, (Parameter("prediction_timeout_s", value=1.0),))
+    hung = HungPredictor()
+    cycle._predictor = hung
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 50)
+    client = ActionClient(probe, Hop, "hopper/hop")
+    assert spin_until(
+        executor,
+        lambda: (
+            client.server_is_ready() and bool(states) and states[-1].phase == HopperState.PHASE_IDLE
+        ),
+        10.0,
+    )
+    goal = client.send_goal_async(Hop.Goal(heading=0.0, charge_level=0.3))
+    assert spin_until(executor, goal.done, 5.0)
+    result = goal.result().get_result_async()
+    assert spin_until(executor, result.done, 60.0)
+    res = result.result().result
+    assert res.error_code == ErrorCode.TIMEOUT, res
+    assert "no takeoff prediction after" in res.error_msg and "not tripped" in res.error_msg
+    assert hung.stopped and hung.stopped[-1] is True  # the hung child is killed, not awaited
+    assert sim.world.jumps == []  # never released
+    assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_LOCKED, 5.0)
+    assert states[-1].pawl_engaged
 
 
 def test_a_silent_power_monitor_makes_the_energy_unknown_and_charges_refused(

@@ -364,8 +364,9 @@ class CycleController:
             raise CommandError(f"predicted flight time must be >= 0 s, got {flight_s!r}")
         self._run.flight_s = flight_s
 
-    def abort(self, sensors: Sensors, reason: str) -> Phase:
-        """Stop the operation and hold; raises TransitionRefusedError during a jump."""
+    def abort(self, sensors: Sensors, reason: str, code: ErrorCode = ErrorCode.ABORTED) -> Phase:
+        """Stop the operation and hold; raises TransitionRefusedError during a jump. The
+        running operation ends with ``code`` (ABORTED; TIMEOUT when a wait gave up)."""
         if self.phase in _CHARGING_PHASES or self.phase in (
             Phase.STEERING,
             Phase.SELF_RIGHTING,
@@ -375,7 +376,7 @@ class CycleController:
         elif self.phase in (Phase.RELEASE, Phase.TAKEOFF, Phase.FLIGHT, Phase.LANDING):
             self.machine.fire(Event.ABORT, self._inputs(sensors))  # raises: the jump is under way
         self._stop_motors(sensors)
-        self._finish(ErrorCode.ABORTED, f"aborted: {reason}")
+        self._finish(code, f"aborted: {reason}")
         return self.phase
 
     # ----- the step -------------------------------------------------------------------------

@@ -58,8 +58,15 @@ class PredictionWorker:
         assert self._pool is not None
         return self._pool.submit(predict, params, charge, gravity, mu_s, mu_d)
 
-    def stop(self) -> None:
-        """Let the child go (it is started again by the next :meth:`warm`)."""
+    def stop(self, kill: bool = False) -> None:
+        """Let the child go (it is started again by the next :meth:`warm`); ``kill``: a child
+        that does not answer is killed (SIGKILL), not left to finish."""
         pool, self._pool = self._pool, None
-        if pool is not None:
-            pool.shutdown(wait=False, cancel_futures=True)
+        if pool is None:
+            return
+        # The pool's own list of its children (CPython keeps it in ``_processes``; Python 3.14
+        # adds kill_workers() for this). Read before shutdown, which forgets them.
+        children = list(getattr(pool, "_processes", {}).values()) if kill else []
+        pool.shutdown(wait=False, cancel_futures=True)
+        for child in children:
+            child.kill()
