@@ -53,7 +53,12 @@ from hopper_core.cycle import (
 from hopper_core.cycle.machine import ErrorCode as CoreErrorCode
 from hopper_core.cycle.machine import FaultCode
 from hopper_core.cycle.odometry import HopOdometry, Pose2D
-from hopper_core.cycle.persist import CycleRecord, UnseenRelease, hops_after_restart
+from hopper_core.cycle.persist import (
+    CycleRecord,
+    UnseenRelease,
+    hops_after_restart,
+    position_after_restart,
+)
 from hopper_core.cycle.persist import load as load_record
 from hopper_core.cycle.persist import save as save_record
 from hopper_core.dynamics import HopResult, ballistic
@@ -107,6 +112,11 @@ PHASE_PROGRESS = {
 _ABORTABLE = (Phase.RETRACT, Phase.CHARGE, Phase.STEERING, Phase.SELF_RIGHTING, Phase.DISCHARGE)
 # Phases in which the pawl holds the charged spring.
 _HELD = (Phase.CHARGE, Phase.LOCKED, Phase.RELEASE, Phase.DISCHARGE)
+
+
+def _rounded(value: float, digits: int) -> float | None:
+    """A value for the durable-state change key (NaN as None: NaN never equals itself)."""
+    return None if math.isnan(value) else round(value, digits)
 
 
 def ballistic_flight_time_s(result: HopResult) -> float:
@@ -294,6 +304,7 @@ class CycleNode(Node):
         self._takeoff_s = self._liftoff_s = self._flight_time_s = math.nan
         self._hop_heading = self._released_charge = math.nan
         self._odometry = HopOdometry()
+        self._odometry_hop = 0  # the hop the odometry's position was last moved for
         self._odom_pub = self.create_publisher(Odometry, "odom", 10)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._path_pub = self.create_publisher(PathMsg, "hopper/path", latched)
@@ -541,6 +552,7 @@ class CycleNode(Node):
                     rec.charge_level, rec.heading_rad, sensors.pawl_engaged, sensors.nut_retracted
                 )
                 self._hop_count = hops_after_restart(rec, sensors.pawl_engaged)
+                self._restore_odometry(rec)
                 self.get_logger().info(
                     f"restored: hop {self._hop_count}, heading {rec.heading_rad:.3f} rad, "
                     f"charge {rec.charge_level:.2f} ({rec.charge_confidence}), was {rec.phase}"
@@ -568,9 +580,23 @@ class CycleNode(Node):
             self._ctl.phase.name, sensors.pawl_engaged, sensors.board_link_up
         ):
             self._hop_count += 1
+            self._odometry_lost()
             self.get_logger().warning(
-                f"hop {self._hop_count}: the release ordered before the fault happened"
+                f"hop {self._hop_count}: the release ordered before the fault happened "
+                "(its distance is not known: position unknown)"
             )
+
+    def _restore_odometry(self, rec: CycleRecord) -> None:
+        """Resume the dead-reckoned pose of the record (unknown if a hop flew unseen)."""
+        x, y = position_after_restart(rec, self._hop_count)
+        yaw = rec.heading_rad if math.isfinite(rec.heading_rad) else 0.0
+        travelled = rec.travelled_m if math.isfinite(rec.travelled_m) else math.nan
+        self._odometry = HopOdometry(start=Pose2D(x, y, yaw), travelled_m=travelled)
+        self._odometry_hop = self._hop_count
+
+    def _odometry_lost(self) -> None:
+        self._odometry.lost()
+        self._odometry_hop = self._hop_count
 
     def _persist(self) -> None:
         """Write the durable state when something in it changed (atomically, see persist; on
@@ -582,11 +608,15 @@ class CycleNode(Node):
             self._refuse(error)
         ctl = self._ctl
         charge = ctl.charge_level if ctl.phase in _HELD else 0.0
+        pose = self._odometry.pose
         key = (
             ctl.phase,
             self._hop_count,
-            round(charge, 2) if not math.isnan(charge) else None,
-            round(ctl.heading_rad, 3),
+            _rounded(charge, 2),
+            _rounded(ctl.heading_rad, 3),
+            _rounded(pose.x_m, 3),
+            _rounded(pose.y_m, 3),
+            self._odometry_hop,
             int(ctl.fault_code),
         )
         if key == self._saved_key:
@@ -598,6 +628,10 @@ class CycleNode(Node):
             charge_confidence=confidence,
             hop_count=self._hop_count,
             heading_rad=ctl.heading_rad,
+            x_m=pose.x_m,
+            y_m=pose.y_m,
+            travelled_m=self._odometry.travelled_m,
+            odometry_hop=self._odometry_hop,
             fault_code=int(ctl.fault_code),
             fault_text=ctl.fault_text,
             saved_at_s=self._now_s(),
@@ -1105,13 +1139,16 @@ class CycleNode(Node):
         report.header.frame_id = "base_link"
         self._observed = report
         if prediction is None or prediction.hop_number != self._hop_count:
-            self._refuse(f"hop {self._hop_count}: no prediction of its own; odometry not moved")
+            self._refuse(f"hop {self._hop_count}: no prediction of its own; position unknown")
+            self._odometry_lost()
             return
         try:
             self._odometry.hop(self._hop_heading, prediction.landing_x, self._hop_count)
         except CommandError as e:
-            self._refuse(f"odometry: {e}")
+            self._refuse(f"odometry: {e}; position unknown")
+            self._odometry_lost()
             return
+        self._odometry_hop = self._hop_count
         self._publish_odometry()
         self._path_pub.publish(self._path())
 

@@ -25,6 +25,7 @@ from hopper_core.cycle.persist import (
     UnseenRelease,
     hops_after_restart,
     load,
+    position_after_restart,
     save,
 )
 from hopper_core.errors import ConfigError
@@ -150,6 +151,21 @@ def test_durable_state_round_trips_with_unknowns(tmp_path: Path) -> None:
     path.write_text("{not json")
     with pytest.raises(ConfigError, match="unreadable"):
         load(path)
+
+
+def test_the_position_resumes_only_if_no_hop_flew_unseen() -> None:
+    landed = CycleRecord("IDLE", 0.0, "end stop", 3, 0.2, x_m=2.5, y_m=-0.4, odometry_hop=3)
+    assert position_after_restart(landed, hops_after_restart(landed, False)) == (2.5, -0.4)
+    # Killed in flight: hop 4 was counted at TAKEOFF, its landing never dead-reckoned.
+    flying = CycleRecord("FLIGHT", 0.0, "end stop", 4, 0.2, x_m=2.5, y_m=-0.4, odometry_hop=3)
+    assert all(math.isnan(v) for v in position_after_restart(flying, 4))
+    # Killed in RELEASE and the spring went: one hop more than the record, position unknown.
+    released = CycleRecord("RELEASE", 0.5, "integrated", 3, 0.2, x_m=2.5, y_m=0.0, odometry_hop=3)
+    hops = hops_after_restart(released, pawl_engaged=False)
+    assert hops == 4 and all(math.isnan(v) for v in position_after_restart(released, hops))
+    # A record of an older writer (no odometry_hop) says nothing about where the robot is.
+    old = CycleRecord("IDLE", 0.0, "end stop", 2, 0.0)
+    assert all(math.isnan(v) for v in position_after_restart(old, 2))
 
 
 # ----- found by the fault suite (tests/system/test_fault_matrix.py) --------------------------

@@ -48,3 +48,14 @@ def test_plan_arrived_and_out_of_reach() -> None:
         plan_hops(Pose2D(), (-2.0, 0.0), (-1.2, 1.2), (0.3, 1.0))
     with pytest.raises(CommandError, match="nearer than the shortest hop"):
         plan_hops(Pose2D(), (0.2, 0.0), (-1.2, 1.2), (0.3, 1.0))
+
+
+def test_a_hop_of_unknown_distance_makes_the_position_unknown_not_stale() -> None:
+    odo = HopOdometry()
+    odo.hop(0.0, 1.0, 1)
+    odo.lost()
+    assert not odo.position_known and odo.pose.yaw_rad == 0.0
+    odo.hop(0.0, 1.0, 3)  # later hops cannot make it known again
+    assert math.isnan(odo.pose.x_m) and math.isnan(odo.pose.y_m)
+    with pytest.raises(CommandError, match="position is unknown"):
+        plan_hops(odo.pose, (3.0, 0.0), (-1.0, 1.0), (0.3, 0.9))

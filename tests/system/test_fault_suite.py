@@ -12,6 +12,8 @@ from pathlib import Path
 from typing import IO, Any
 
 import pytest
+from nav_msgs.msg import Odometry
+from rclpy.action import ActionClient
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -19,6 +21,7 @@ from rclpy.node import Node
 from hopper_bringup.launcher import executable_path, ros_args
 from hopper_bringup.profile import load_profile
 from hopper_core.eventlog import read_events
+from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
     HopperState,
@@ -54,9 +57,11 @@ class World:
         self.states: list[HopperState] = []
         self.boards: list[BoardState] = []
         self.takeoffs: list[TakeoffReport] = []
+        self.odoms: list[Odometry] = []
         self.node.create_subscription(HopperState, "hopper/state", self.states.append, 100)
         self.node.create_subscription(BoardState, "board/state", self.boards.append, 100)
         self.node.create_subscription(TakeoffReport, "hopper/takeoff", self.takeoffs.append, 10)
+        self.node.create_subscription(Odometry, "odom", self.odoms.append, 10)
         executor.add_node(self.node)
 
     def start(self, name: str) -> None:
@@ -89,6 +94,17 @@ class World:
         assert self.until(future.done), "charge never answered"
         assert future.result().error_code == 0, future.result().error_msg
         assert self.phase() == HopperState.PHASE_LOCKED
+
+    def hop(self, level: float) -> Hop.Result:
+        client = ActionClient(self.node, Hop, "hopper/hop")
+        assert self.until(client.server_is_ready)
+        sent = client.send_goal_async(Hop.Goal(heading=0.0, charge_level=level))
+        assert self.until(sent.done) and sent.result().accepted
+        result = sent.result().get_result_async()
+        assert self.until(result.done), "no hop result"
+        res: Hop.Result = result.result().result
+        assert res.error_code == 0, res.error_msg
+        return res
 
     def stop(self) -> None:
         for proc in self.procs.values():
@@ -125,9 +141,12 @@ def pawl_held(w: World) -> bool:
 @pytest.mark.timeout(600)
 def test_cycle_killed_while_locked_comes_back_locked_and_never_releases(world: World) -> None:
     w = world
+    hop = w.hop(0.4)  # somewhere to come back to: the dead-reckoned position is durable too
+    assert hop.x > 0.1 and math.isfinite(hop.y)
     w.charge_to_locked(0.6)
     held = w.states[-1]
     assert held.charge_level == pytest.approx(0.6, abs=0.03) and math.isfinite(held.spring_energy)
+    jumped = len(w.takeoffs)
     w.procs["cycle"].send_signal(signal.SIGKILL)  # a power cut of the companion computer's cycle
     w.procs["cycle"].wait()
     n = len(w.boards)
@@ -146,11 +165,17 @@ def test_cycle_killed_while_locked_comes_back_locked_and_never_releases(world: W
     assert back.charge_level == pytest.approx(held.charge_level, abs=0.02)
     assert math.isfinite(back.spring_energy)
     assert back.spring_energy == pytest.approx(held.spring_energy, rel=0.05)
-    assert back.hop_count == held.hop_count
+    assert back.hop_count == held.hop_count == 1
+    # ... and where it is: the new cycle's odometry resumes at the hop's landing.
+    m = len(w.odoms)
+    assert w.until(lambda: len(w.odoms) > m)
+    pose = w.odoms[-1].pose.pose.position
+    assert (pose.x, pose.y) == pytest.approx((hop.x, hop.y), abs=1e-3)
+    assert w.odoms[-1].pose.covariance[0] > 0.0  # the uncertainty of the distance travelled
     n = len(w.boards)
     assert w.until(lambda: len(w.boards) > n + 20)
     assert pawl_held(w) and not any(
-        t.source == TakeoffReport.SOURCE_SIMULATED for t in w.takeoffs
+        t.source == TakeoffReport.SOURCE_SIMULATED for t in w.takeoffs[jumped:]
     ), "released on its own after the restart"
 
 
@@ -200,6 +225,8 @@ def garbage_teleop(node: Node) -> list[TeleopCommand]:
 @pytest.mark.timeout(600)
 def test_floods_of_malformed_messages_neither_crash_nor_release(world: World) -> None:
     w = world
+    hop = w.hop(0.4)  # somewhere to come back to: the dead-reckoned position is durable too
+    assert hop.x > 0.1 and math.isfinite(hop.y)
     w.charge_to_locked(0.6)
     held = w.states[-1]
     pubs: dict[str, Any] = {

@@ -70,6 +70,15 @@ class HopOdometry:
         self.landings.append(landing)
         return landing
 
+    def lost(self) -> None:
+        """A hop flew whose distance is not known: the position is unknown (NaN) from now on;
+        the yaw (the steering's) stays known."""
+        self._pose = Pose2D(math.nan, math.nan, self._pose.yaw_rad)
+
+    @property
+    def position_known(self) -> bool:
+        return math.isfinite(self._pose.x_m) and math.isfinite(self._pose.y_m)
+
     @property
     def position_variance_m2(self) -> float:
         """Variance of x and of y (m^2), each: (sigma_per_m * distance travelled)^2."""
@@ -100,6 +109,11 @@ def plan_hops(  # noqa: PLR0917
     goal is within ``arrive_within_m``; a remainder shorter than the shortest hop and farther
     than ``arrive_within_m`` is refused (the robot would overshoot).
     """
+    if not (math.isfinite(pose.x_m) and math.isfinite(pose.y_m)):
+        raise CommandError(
+            "the robot's position is unknown (a hop flew that odometry did not see): "
+            "no plan from an unknown point"
+        )
     dx, dy = goal_xy_m[0] - pose.x_m, goal_xy_m[1] - pose.y_m
     remaining = math.hypot(dx, dy)
     if not math.isfinite(remaining):

@@ -32,11 +32,22 @@ class CycleRecord:
     charge_confidence: str  # "end stop", "integrated", "restored", "unknown"
     hop_count: int
     heading_rad: float
-    x_m: float = math.nan
+    x_m: float = math.nan  # the dead-reckoned position (odom frame), NaN when unknown
     y_m: float = math.nan
+    travelled_m: float = 0.0  # distance dead-reckoned so far (the position's uncertainty)
+    odometry_hop: int = -1  # the hop the position was last moved for (-1: none known)
     fault_code: int = 0
     fault_text: str = ""
     saved_at_s: float = math.nan  # the writer's clock, for the reader's information
+
+
+def position_after_restart(record: CycleRecord, hops: int) -> tuple[float, float]:
+    """The position to resume from, given the ``hops`` made by the restart: the record's,
+    when it was moved for the last of them; unknown (NaN) when a hop flew that the dead
+    cycle never dead-reckoned (killed in flight, or a release it did not see)."""
+    if record.odometry_hop != hops:
+        return math.nan, math.nan
+    return record.x_m, record.y_m
 
 
 def hops_after_restart(record: CycleRecord, pawl_engaged: bool) -> int:
