@@ -2,7 +2,8 @@
 
 Runs the onboard nodes (servo_driver, board_link, cycle, power_monitor, monitor) composed in
 one launcher process against the wire-level emulators (as profile ``emulated`` does), once per
-executor (rclpy's SingleThreadedExecutor and the EventsExecutor), and a bare rclpy node as the
+executor (rclpy's SingleThreadedExecutor, the EventsExecutor, and one SingleThreadedExecutor
+per node on threads of their own), and a bare rclpy node as the
 same-run baseline. After a warm-up it samples the process with psutil: peak RSS (MB) and CPU
 (% of one core) over the window. Then the cost of one takeoff prediction in its child process
 (:class:`hopper_core.dynamics.worker.PredictionWorker`): spawn to result, and the child's RSS.
@@ -23,6 +24,8 @@ import time
 from pathlib import Path
 
 import psutil
+
+from hopper_ros.runner import EXECUTORS
 
 PROFILE = """\
 description: the onboard nodes against the emulators (footprint benchmark)
@@ -140,7 +143,7 @@ def main() -> None:
         profile.write_text(PROFILE)
         rss_b, cpu_b = bare(args.warmup, args.window)
         print(f"bare rclpy node          : {rss_b:6.1f} MB RSS, {cpu_b:5.1f} % of a core")
-        for executor in ("single", "events"):
+        for executor in EXECUTORS:
             rss, cpu = composed(profile, executor, args.warmup, args.window)
             print(
                 f"onboard composed, {executor:6s} : {rss:6.1f} MB RSS ({rss / rss_b:.2f}x bare), "

@@ -7,6 +7,8 @@
     rts_direction: false         # true for a bare half-duplex UART switched by RTS
     servo_table: ""              # "" = the packaged table (hopper_core/robot/servos.yaml)
     poll_rate_hz: 50.0           # Hz, fast poll + servo/states
+    rest_rate_hz: 10.0           # Hz, the same while every servo is still and no command came
+    rest_after_s: 1.0            # s, full rate at least this long after a command
     slow_period_s: 1.0           # s, voltage/temperature/RAM check of every servo
     retries: 2
     latency_margin_s: 0.005      # s, least margin over wire time + measured adapter latency

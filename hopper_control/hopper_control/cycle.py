@@ -112,6 +112,10 @@ PHASE_PROGRESS = {
 _ABORTABLE = (Phase.RETRACT, Phase.CHARGE, Phase.STEERING, Phase.SELF_RIGHTING, Phase.DISCHARGE)
 # Phases in which the pawl holds the charged spring.
 _HELD = (Phase.CHARGE, Phase.LOCKED, Phase.RELEASE, Phase.DISCHARGE)
+#: Phases in which, with no operation running, the control loop ticks at rest_rate_hz.
+_AT_REST = (Phase.IDLE, Phase.LOCKED, Phase.FAULT)
+#: hopper/state goes out at least this often (node clock), and at once on a change.
+STATE_PERIOD_S = 0.05
 
 
 def _rounded(value: float, digits: int) -> float | None:
@@ -133,6 +137,14 @@ class CycleNodeConfig:
 
     servo_table: str = param("", "", "servo table YAML; empty = hopper_core's")
     control_rate_hz: float = param(50.0, "Hz", "control loop rate", 1.0, 1000.0)
+    rest_rate_hz: float = param(
+        10.0,
+        "Hz",
+        "control loop rate at rest (IDLE, LOCKED or FAULT with nothing running); a request "
+        "still starts at once and brings control_rate_hz back",
+        1.0,
+        1000.0,
+    )
     teleop_timeout_s: float = param(
         0.5, "s", "teleop deadman times out after this (steady clock)", 0.05, 10.0
     )
@@ -204,6 +216,9 @@ class CycleNode(Node):
         fixed = {k: getattr(probe, k) for k in _TABLE_FIELDS}
         config = declare_config(self, CycleConfig, **fixed)
         self._control_period_s = 1.0 / float(p.control_rate_hz)
+        self._rest_period_s = max(self._control_period_s, 1.0 / float(p.rest_rate_hz))
+        self._tick_period_s = self._control_period_s  # the one in use (see _pace_ticks)
+        self._state_sent_s = -math.inf
         self._gravity = float(p.gravity_mps2)
         self._mu_s = float(p.mu_s)
         self._mu_d = float(p.mu_d)
@@ -317,7 +332,7 @@ class CycleNode(Node):
             goal_callback=self._on_hop_goal,
             cancel_callback=self._on_hop_cancel,
         )
-        self.create_timer(self._control_period_s, self._control)
+        self._tick_timer = self.create_timer(self._control_period_s, self._control)
         # The supervisor's watchdog: if the node clock (a simulator's /clock) stops, the control
         # tick stops with it; this steady timer then runs it, so stale inputs still fault. On
         # wall time the node clock cannot stop (a stalled executor stalls both timers alike),
@@ -327,7 +342,6 @@ class CycleNode(Node):
         # Until start-up is over, say what it waits for on the steady clock too: on sim time
         # the timers above stand still until the simulator's first /clock.
         self._startup_timer = self.create_timer(0.5, self._start_up_status, clock=self._steady)
-        self.create_timer(0.05, lambda: self._publish_state(force=True))
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(0.5, self._wake_feedback)  # Hop feedback at least at 2 Hz
 
@@ -507,7 +521,7 @@ class CycleNode(Node):
 
     def _watchdog(self) -> None:
         """Run the control tick on the steady clock when the node clock has stopped."""
-        stalled = self._steady_s() - self._last_tick_steady_s > 3.0 * self._control_period_s
+        stalled = self._steady_s() - self._last_tick_steady_s > 3.0 * self._tick_period_s
         if stalled and self._start_up():
             self._control()
 
@@ -517,6 +531,12 @@ class CycleNode(Node):
         self._last_tick_steady_s = self._steady_s()
         try:
             self._control_step()
+            # hopper/state at least every STATE_PERIOD_S (half a tick early: at the full rate
+            # every second tick, at rest every tick); a change went out in the step already.
+            since = self._now_s() - self._state_sent_s  # < 0: the clock went back (a new sim)
+            if since < 0.0 or since >= STATE_PERIOD_S - 0.5 * self._tick_period_s:
+                self._publish_state(force=True)
+            self._pace_ticks()
         except Exception as e:
             text = f"{type(e).__name__}: {e}"
             steering = math.nan
@@ -529,6 +549,19 @@ class CycleNode(Node):
             self._note_phase()
             self._resolve_waiters()
             self._publish_state(force=True)
+
+    def _pace_ticks(self, now: bool = False) -> None:
+        """The tick's period: rest_rate_hz while nothing runs in IDLE, LOCKED or FAULT (the
+        robot recharging between hops), control_rate_hz otherwise. ``now``: an operation just
+        started, the next tick is one full-rate period away."""
+        ctl = self._ctl
+        resting = not ctl.busy and ctl.phase in _AT_REST and self._hop_goal is None
+        period = self._rest_period_s if resting else self._control_period_s
+        if period != self._tick_period_s:
+            self._tick_period_s = period
+            self._tick_timer.timer_period_ns = int(period * 1e9)
+            if now:
+                self._tick_timer.reset()
 
     def _publish_setpoints(self, setpoints: list[Any]) -> None:
         if setpoints:
@@ -794,6 +827,7 @@ class CycleNode(Node):
         # The operation's first commands go out now, not at the next control tick.
         self._publish_setpoints(self._ctl.take_commands())
         self._note_phase()
+        self._pace_ticks(now=True)
         return ErrorCode.NONE, "", future
 
     async def _run(self, operation: Operation, **kwargs: float) -> tuple[int, str]:
@@ -1180,7 +1214,8 @@ class CycleNode(Node):
         return math.nan if math.isnan(charge) else float(self._spring(charge))
 
     def _publish_state(self, force: bool) -> None:
-        """hopper/state: from the 20 Hz timer (force) and whenever phase, pawl or fault change."""
+        """hopper/state: from the tick at least every STATE_PERIOD_S (force) and whenever phase,
+        status, pawl or the other switches change."""
         ctl = self._ctl
         sensors = self.sensors()
         status = ctl.fault_text or (self._waiting_text if ctl.phase is Phase.UNKNOWN else "")
@@ -1218,6 +1253,7 @@ class CycleNode(Node):
         msg.header.frame_id = "base_link"
         self._state_pub.publish(msg)
         self._last_published = key
+        self._state_sent_s = self._now_s()
 
     def _publish_diagnostics(self) -> None:
         ctl = self._ctl

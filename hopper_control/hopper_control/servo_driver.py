@@ -30,6 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.config import param
+from hopper_core.drivers.pacing import RestPacer, at_rest
 from hopper_core.drivers.servo_bus import ServoBusDriver
 from hopper_core.drivers.servo_config import BusSettings
 from hopper_core.drivers.worker import HardwareWorker
@@ -55,6 +56,17 @@ class ServoDriverNodeConfig(HardwareNodeConfig):
     poll_rate_hz: float = param(
         50.0, "Hz", "fast poll (position, speed, load) and publish rate", 1.0, 500.0
     )
+    rest_rate_hz: float = param(
+        10.0,
+        "Hz",
+        "poll and publish rate while every servo is online and still and no command came for "
+        "rest_after_s (the robot at rest between hops); anything moving or unknown: poll_rate_hz",
+        1.0,
+        500.0,
+    )
+    rest_after_s: float = param(
+        1.0, "s", "after a command, poll at poll_rate_hz for at least this long", 0.0, 60.0
+    )
     low_latency: bool = param(
         True, "", "ask the OS for low-latency mode and the FTDI latency timer at 1 ms on open"
     )
@@ -72,6 +84,8 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
     def __init__(self, **kwargs: Any) -> None:
         self.last_refusal = ""
         self._states_pub: Any = None
+        self._pacer = RestPacer(1.0)  # replaced by build() from the parameters
+        self._pace_clock: SystemClock = SystemClock()
         super().__init__("servo_driver", ServoDriverNodeConfig, **kwargs)
         declare_config_parameters(self, BusSettings)
 
@@ -99,7 +113,10 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         log = self.get_logger()
         driver = ServoBusDriver(factory, clock, clock.sleep, settings, calibrations, log=log.info)
         worker = HardwareWorker(f"{self.get_name()}-bus", clock, log=log.warning)
-        worker.every(1.0 / self.node_config.poll_rate_hz, lambda: self._poll(driver))
+        cfg = self.node_config
+        self._pacer = RestPacer(1.0 / min(cfg.rest_rate_hz, cfg.poll_rate_hz), cfg.rest_after_s)
+        self._pace_clock = clock
+        worker.every(1.0 / cfg.poll_rate_hz, lambda: self._poll(driver))
         worker.every(
             self.node_config.diagnostics_period_s, lambda: self._publish_diagnostics(driver)
         )
@@ -157,6 +174,8 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
     def _poll(self, driver: ServoBusDriver) -> None:
         if not self._active:
             return
+        if not self._pacer.due(self._pace_clock.monotonic(), at_rest(driver.states)):
+            return  # at rest: this turn of the fast loop is skipped
         try:
             driver.step()
         except HopperError as e:  # the driver handles bus faults; this is a last guard
@@ -200,6 +219,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
             self.get_logger().warning(f"servo command not executed: {e}")
 
     def _apply(self, driver: ServoBusDriver, batch: list[ServoSetpoint]) -> None:
+        self._pacer.commanded(self._pace_clock.monotonic())
         try:
             driver.apply(batch)
         except CommandError as e:
@@ -278,6 +298,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
             "poll_cycles": c.cycles,
             "over_budget_cycles": c.over_budget_cycles,
             "deferred_polls": c.deferred_polls,
+            "poll_rate": "rest" if self._pacer.resting else "full",
             "last_refusal": self.last_refusal,
         }
         bus.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import pytest
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -21,7 +23,7 @@ def test_the_default_and_the_environment_choose_the_executor(
 
 
 def test_an_unknown_executor_is_refused_with_the_known_ones() -> None:
-    with pytest.raises(ValueError, match="single, events"):
+    with pytest.raises(ValueError, match="single, events, threads"):
         runner.make_executor("multi")
 
 
@@ -45,3 +47,30 @@ def test_each_executor_delivers_a_message(ros_context: Context, name: str) -> No
     finally:
         executor.shutdown()
         node.destroy_node()
+
+
+def test_threads_spins_each_node_on_a_thread_of_its_own(ros_context: Context) -> None:
+    executor = runner.make_executor("threads", ros_context)
+    nodes = [Node(f"threads_probe_{i}", context=ros_context) for i in range(2)]
+    seen: dict[str, str] = {}
+    for node in nodes:
+        name = node.get_name()
+        node.create_subscription(
+            Header,
+            "probe/threads",
+            lambda _m, name=name: seen.setdefault(name, threading.current_thread().name),
+            10,
+        )
+        executor.add_node(node)
+    pub = nodes[0].create_publisher(Header, "probe/threads", 10)
+    try:
+        for _ in range(400):
+            pub.publish(Header())
+            executor.spin_once(timeout_sec=0.05)
+            if len(seen) == 2:
+                break
+        assert seen == {n.get_name(): n.get_name() for n in nodes}
+    finally:
+        assert executor.shutdown(timeout_sec=1.0)
+        for node in nodes:
+            node.destroy_node()

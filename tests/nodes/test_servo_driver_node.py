@@ -99,10 +99,9 @@ def rig(
 def test_states_published_sorted_and_calibrated(rig: Any) -> None:
     _node, probe, executor = rig
     n0 = len(probe.states)
-    t0 = time.monotonic()
-    spin_until(executor, lambda: False, 1.0)
-    rate = (len(probe.states) - n0) / (time.monotonic() - t0)
-    assert rate > 30.0  # 50 Hz nominal, on a shared machine
+    assert spin_until(executor, lambda: len(probe.states) >= n0 + 5, 30.0)
+    stamps = [m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for _, m in probe.states[n0:]]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)  # one message per poll
     m = probe.latest()
     assert [s.id for s in m.servos] == [1, 2, 3, 4]
     assert [s.name for s in m.servos] == ["screw", "pawl", "righting", "steering"]
@@ -112,6 +111,38 @@ def test_states_published_sorted_and_calibrated(rig: Any) -> None:
         executor, lambda: all(math.isfinite(s.voltage) for s in probe.latest().servos), 3.0
     )
     assert m.header.frame_id == "servo_bus"
+
+
+def poll_rate(probe: Probe) -> str | None:
+    """The bus diagnostics' poll_rate ("full" or "rest") of the latest report."""
+    for _, arr in reversed(probe.diags):
+        for st in arr.status:
+            if st.name.endswith(": bus"):
+                return next((kv.value for kv in st.values if kv.key == "poll_rate"), None)
+    return None
+
+
+def test_polls_slowly_at_rest_and_at_full_rate_after_a_command(rig: Any) -> None:
+    """Every servo still and no command for rest_after_s: the rest rate (the polls and
+    servo/states of the resting robot); a command brings the full rate back at once."""
+    node, probe, executor = rig
+    assert spin_until(executor, lambda: poll_rate(probe) == "rest", 30.0), poll_rate(probe)
+    assert node._pacer.resting
+    msg = ServoCommands()
+    msg.commands = [
+        ServoCommand(
+            id=4,
+            mode=ServoCommand.MODE_JOINT,
+            goal=0.3,
+            speed=0.0,
+            torque_limit=math.nan,
+            torque_enable=True,
+        )
+    ]
+    probe.commands.publish(msg)
+    assert spin_until(executor, lambda: not node._pacer.resting, 10.0)
+    assert spin_until(executor, lambda: poll_rate(probe) == "full", 10.0)
+    assert spin_until(executor, lambda: poll_rate(probe) == "rest", 30.0)  # still again
 
 
 def test_command_moves_the_servo_and_bad_commands_are_refused(rig: Any) -> None:

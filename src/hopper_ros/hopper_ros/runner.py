@@ -10,6 +10,7 @@ surfaces.
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -28,7 +29,10 @@ except ImportError:  # pragma: no cover
 #: SingleThreadedExecutor (Python; it rebuilds its wait set on every wake), ``events`` is
 #: rclpy.experimental.EventsExecutor (C++; callbacks from events, no wait set).
 #: benchmarks/bench_footprint.py and bench_teleop_latency.py compare them.
-EXECUTORS = ("single", "events")
+#: ``threads`` gives each node a SingleThreadedExecutor of its own on a thread of its own (for a
+#: composed stack: each wait set holds one node's entities and wakes for that node's events
+#: only, instead of every node's entities on every node's wake).
+EXECUTORS = ("single", "events", "threads")
 #: The executor every node spins on unless ``HOPPER_EXECUTOR`` (or the launcher's --executor)
 #: says otherwise. Not ``events``: it costs half the CPU of ``single`` at idle and answers a
 #: teleop command sooner, but in this rclpy release it spins flat out while a coroutine awaits
@@ -43,8 +47,70 @@ def executor_name() -> str:
     return os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
 
 
+class PerNodeExecutors:
+    """One SingleThreadedExecutor per node, each spun on its own thread (``threads``).
+
+    Used as an executor is by the runners: ``add_node``, ``spin_once`` (on the caller's thread
+    it only starts the threads once and then waits ``timeout_sec``: the nodes' callbacks run on
+    their threads) and ``shutdown``. An error out of rclpy on a node's thread is handled as
+    :func:`spin_node` does: logged and spun on, raised to the caller's ``spin_once`` after ten
+    in a row.
+    """
+
+    def __init__(self, context: Context | None = None) -> None:
+        self._context = context
+        self._executors: list[tuple[Node, SingleThreadedExecutor]] = []
+        self._threads: list[threading.Thread] = []
+        self._stop = threading.Event()
+        self._error: BaseException | None = None
+
+    def add_node(self, node: Node) -> None:
+        executor = SingleThreadedExecutor(context=self._context or node.context)
+        executor.add_node(node)
+        self._executors.append((node, executor))
+
+    def _spin(self, node: Node, executor: SingleThreadedExecutor) -> None:
+        consecutive = 0
+        while not self._stop.is_set() and node.context.ok():
+            try:
+                executor.spin_once(timeout_sec=0.1)
+                consecutive = 0
+            except ExternalShutdownException:
+                return
+            except (RCLError, RuntimeError) as e:
+                if not node.context.ok() or self._stop.is_set():
+                    return  # a shutdown race: clean
+                consecutive += 1
+                if consecutive >= 10:
+                    self._error = e
+                    return
+                node.get_logger().error(f"executor error, still spinning: {type(e).__name__}: {e}")
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        if not self._threads:
+            for node, executor in self._executors:
+                thread = threading.Thread(
+                    target=self._spin, args=(node, executor), name=node.get_name(), daemon=True
+                )
+                thread.start()
+                self._threads.append(thread)
+        self._stop.wait(0.1 if timeout_sec is None else timeout_sec)
+        if self._error is not None:
+            raise self._error
+
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout=5.0)
+        for _node, executor in self._executors:
+            executor.shutdown(timeout_sec=timeout_sec)
+        return all(not t.is_alive() for t in self._threads)
+
+
 def make_executor(name: str, context: Context | None = None) -> Any:
     """An executor by name (see :data:`EXECUTORS`); ValueError names the known ones."""
+    if name == "threads":
+        return PerNodeExecutors(context=context)
     if name == "events":
         from rclpy.experimental import EventsExecutor  # noqa: PLC0415 - loaded when chosen
 
