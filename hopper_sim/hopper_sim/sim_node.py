@@ -58,7 +58,7 @@ from hopper_core.errors import CommandError, ConfigError, HopperError
 from hopper_core.params import HopperParams, load_params
 from hopper_core.robot import ServoRole, load_servo_table
 from hopper_core.world import HopperWorld, JumpRequest, StandInServos, WorldParams
-from hopper_core.world.hopper import END_STOP_TOLERANCE
+from hopper_core.world.ahead import TakeoffAhead
 from hopper_msgs.msg import BoardState, HopperState, ServoCommands, ServoStates, TakeoffReport
 from hopper_ros.convert import board_state, servo_state, setpoint, takeoff_report, time_msg
 from hopper_ros.parameters import declare_config
@@ -187,6 +187,9 @@ class SimNode(Node):
         self.finished = False
         # The takeoff runs here, off the executor; one jump at a time.
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-takeoff")
+        self._ahead = TakeoffAhead(  # while armed and still
+            self._world, lambda r: self._pool.submit(self._world.compute_jump, r)
+        )
         self._jump: Future[HopResult] | None = None
         self._last_states: ServoStates | None = None
         self._last_board: BoardState | None = None
@@ -194,8 +197,6 @@ class SimNode(Node):
         self._published_wall_s = -math.inf
         self._heartbeats = 0
         # The takeoff computed ahead while armed, by its model inputs.
-        self._ahead: tuple[tuple[float, float, float, float], Future[HopResult]] | None = None
-        self._jumps_ahead = 0  # releases whose takeoff was computed ahead
         # Wall pacing (steady clock): sim steps due = anchor steps + elapsed wall * scale * rate.
         self._anchor_wall_s: float | None = None
         self._anchor_steps = 0
@@ -257,7 +258,7 @@ class SimNode(Node):
     @property
     def jumps_computed_ahead(self) -> int:
         """Releases that found their takeoff computed ahead (sim time did not stop for them)."""
-        return self._jumps_ahead
+        return self._ahead.hits
 
     @property
     def jump_pending(self) -> bool:
@@ -281,7 +282,7 @@ class SimNode(Node):
             f"{'upright' if w.upright else 'not upright'}, battery {w.soc * 100:.1f} %; "
             f"time scale {self._time_scale:g} asked, {self.achieved_time_scale:.2f} achieved "
             f"(wall time waiting: {self._paused_wall_s:.2f} s for takeoffs, "
-            f"{self._jumps_ahead} of {w.jump_count} computed ahead; "
+            f"{self._ahead.hits} of {w.jump_count} computed ahead; "
             f"{self._pace_waited_s:.2f} s for the paced node)"
         )
 
@@ -396,27 +397,13 @@ class SimNode(Node):
 
     def _takeoff(self, request: JumpRequest) -> Future[HopResult]:
         """The release's takeoff: the one computed ahead if its inputs match, else a new one."""
-        ahead, self._ahead = self._ahead, None
-        if ahead is not None and ahead[0] == request.model_inputs:
-            self._jumps_ahead += 1
-            return ahead[1]
-        if ahead is not None:
-            ahead[1].cancel()
-        return self._pool.submit(self._world.compute_jump, request)
+        ahead = self._ahead.take(request.model_inputs)
+        return ahead or self._pool.submit(self._world.compute_jump, request)
 
     def _compute_ahead(self) -> None:
         """Armed with the screw at rest: start the takeoff this charge would make."""
-        world = self._world
-        if self._jump is not None or self._servos.velocity(self._screw_id) != 0.0:
-            return
-        request = world.armed_request()
-        if request is None or request.charge <= END_STOP_TOLERANCE:
-            return  # not armed, or crouched before charging: no hop releases there
-        if self._ahead is not None and self._ahead[0] == request.model_inputs:
-            return
-        if self._ahead is not None:
-            self._ahead[1].cancel()
-        self._ahead = (request.model_inputs, self._pool.submit(world.compute_jump, request))
+        if self._jump is None:
+            self._ahead.update()
 
     def _land_takeoff(self, future: Future[HopResult]) -> None:
         """The takeoff is in: the world plays it from the released state."""

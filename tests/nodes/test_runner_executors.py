@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import threading
 
 import pytest
+import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -74,3 +76,14 @@ def test_threads_spins_each_node_on_a_thread_of_its_own(ros_context: Context) ->
         assert executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
+
+
+def test_a_shutdown_before_the_executor_exists_is_a_clean_stop() -> None:
+    """SIGTERM between a node's construction and its executor's (seen in CI: the mission's
+    'interrupted' line lost to an RCLError from the executor's guard condition)."""
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    node = Node("shutdown_race_probe", context=ctx)
+    ctx.shutdown()  # what rclpy's signal handler does
+    runner.spin_node(node)  # returns: no RCLError
+    node.destroy_node()

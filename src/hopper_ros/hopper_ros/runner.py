@@ -127,8 +127,15 @@ def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
     take failing inside pybind under load) is logged and spinning goes on; ten in a row mean
     something is really broken, and the error is raised.
     """
-    executor = make_executor(executor_name(), node.context)
-    executor.add_node(node)
+    if not node.context.ok():
+        return  # a signal came between the node's construction and this call: a clean stop
+    try:
+        executor = make_executor(executor_name(), node.context)
+        executor.add_node(node)
+    except (RCLError, RuntimeError):
+        if not node.context.ok():
+            return  # the same, a moment later (inside the executor's constructor): clean
+        raise
     consecutive = 0
     try:
         while node.context.ok() and not (done is not None and done()):

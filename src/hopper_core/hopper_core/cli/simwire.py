@@ -30,6 +30,8 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from types import FrameType
 
 from hopper_core.cli.realtime import SystemClock
@@ -43,6 +45,7 @@ from hopper_core.errors import ConfigError, HopperError
 from hopper_core.params import HopperParams, load_params
 from hopper_core.robot import load_servo_table
 from hopper_core.world import EmulatedServos, HopperWorld, WorldParams
+from hopper_core.world.ahead import TakeoffAhead, result_or_none
 
 #: World step, s: small enough for the pawl and end stops, large enough to keep up in Python.
 STEP_S = 0.002
@@ -96,9 +99,6 @@ class WireFace:
         self.clock = clock
         rng = random.Random(args.seed)
         hopper = load_params(args.params or None)
-        # Load the takeoff model's compiled kernel now (from the on-disk cache): the first
-        # jump must not spend the cycle's release timeout on it.
-        simulate_hop_positional(hopper, 0.5, 9.81, 1.1, 0.7)
         t0 = clock.monotonic()
         self.table = load_servo_table(args.servo_table)
         self.bus = ServoBusEmulator(self.table.ids, rng, baud=args.baud, start_time=t0)
@@ -123,9 +123,34 @@ class WireFace:
             EmulatedServos(self.bus, self.table, origin=t0),
             params=world_params(args.set),
             hopper=hopper,
-            predict=self._unlocked(simulate_hop_positional),
+            predict=self._unlocked(self._takeoff),
+        )
+        # The takeoff model runs in a child process (its Python glue would hold this process's
+        # GIL for 0.1-1 s and starve the emulators' threads: a board link "silent" at the very
+        # moment the foot leaves the ground). While the robot is locked with the screw at rest
+        # the takeoff is computed there ahead: the released robot leaves the ground on time on
+        # a loaded machine too (the cycle's takeoff_timeout_s is wall time here).
+        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"))
+        # The child loads the model's compiled kernel now (from the on-disk cache): the first
+        # jump must not spend the cycle's release timeout on it.
+        self._pool.submit(simulate_hop_positional, hopper, 0.5, 9.81, 1.1, 0.7).result()
+        self._ahead = TakeoffAhead(
+            self.world,
+            lambda r: self._pool.submit(simulate_hop_positional, hopper, *r.model_inputs),
         )
         self.t0 = t0
+
+    def _takeoff(self, h: HopperParams, c: float, g: float, ms: float, md: float) -> HopResult:
+        """The release's takeoff: computed ahead if its inputs match, else computed now (in
+        the child; a model error is raised here, as the world expects)."""
+        result = result_or_none(self._ahead.take((c, g, ms, md)))
+        if isinstance(result, HopResult):
+            return result
+        return self._pool.submit(simulate_hop_positional, h, c, g, ms, md).result()
+
+    @property
+    def jumps_computed_ahead(self) -> int:
+        return self._ahead.hits
 
     def _unlocked(
         self, predict: Callable[[HopperParams, float, float, float, float], HopResult]
@@ -185,6 +210,7 @@ class WireFace:
                         f"{'upright' if r.landed_upright else 'on its side'}"
                     )
             self._sync_board()
+            self._ahead.update()
         finally:
             for lock in reversed(self._locks):
                 lock.release()
@@ -198,6 +224,8 @@ class WireFace:
         return self.board_server.path
 
     def close(self) -> None:
+        self._ahead.cancel()
+        self._pool.shutdown(wait=False, cancel_futures=True)
         self.servo_server.stop()
         self.servo_server.close()
         if self.board_server is not None:
@@ -211,7 +239,7 @@ class WireFace:
         return (
             f"{w.time_s:.1f} s, {w.jump_count} jump(s), at ({w.x_m:.3f}, {w.y_m:.3f}) m, "
             f"heading {w.heading_rad:.3f} rad, {'upright' if w.upright else 'not upright'}, "
-            f"battery {w.soc * 100:.1f} %"
+            f"battery {w.soc * 100:.1f} %, {self._ahead.hits} takeoff(s) computed ahead"
         )
 
 

@@ -346,6 +346,11 @@ class HopperWorld:
         self._power(dt_s, voltage)
         return jump
 
+    @property
+    def screw_still(self) -> bool:
+        """The power screw is not turning (the charge is not changing)."""
+        return self.servo_bank.velocity(self._screw) == 0.0
+
     def armed_request(self) -> JumpRequest | None:
         """The request a release would make now (None unless the pawl holds the spring).
 
