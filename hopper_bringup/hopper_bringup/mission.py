@@ -161,6 +161,11 @@ class MissionNode(Node):
             self._ready_since_s is not None and now - self._ready_since_s >= self._start_delay_s
         )
         if not self._client.server_is_ready() or not ready or not settled:
+            if self._waited_s == 0.0:  # once, from the first tick: the mission is running
+                self.get_logger().info(
+                    f"{len(self._plan)} hop(s) planned; waiting for the hop server and a ready "
+                    "robot (IDLE or LOCKED)"
+                )
             self._waited_s += 0.5
             if self._waited_s > self._server_timeout_s:
                 self._fail(

@@ -87,3 +87,16 @@ def test_a_shutdown_before_the_executor_exists_is_a_clean_stop() -> None:
     ctx.shutdown()  # what rclpy's signal handler does
     runner.spin_node(node)  # returns: no RCLError
     node.destroy_node()
+
+
+def test_a_signal_while_the_node_is_built_exits_1_with_one_line(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    def factory() -> Node:
+        rclpy.shutdown()  # what rclpy's signal handler does, half way through a constructor
+        return Node("never_built")
+
+    with pytest.raises(SystemExit) as stopped:
+        runner.run(factory, args=["probe", "--ros-args", "-p", "x:=1"])
+    assert stopped.value.code == 1
+    assert "stopped while starting" in capsys.readouterr().err

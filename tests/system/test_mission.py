@@ -130,20 +130,14 @@ def test_a_mission_whose_hops_all_succeed_exits_0(
 def test_a_mission_interrupted_before_its_hops_are_done_exits_non_zero(
     spawn: Any, ros_context: Context, executor: SingleThreadedExecutor, signum: int
 ) -> None:
-    probe = Node("probe", context=ros_context)
-    executor.add_node(probe)
     # No hop server: the mission waits for one (server_timeout_s is long), then is interrupted.
-    proc = spawn([*MISSION, "-p", "headings:=[0.0, 0.0]", "-p", "charge_levels:=[0.5, 0.5]"])
-
-    def constructed() -> bool:
-        # Its action client exists: the node is built (a signal during construction would
-        # test rclpy's import machinery, not the mission).
-        if "mission" not in probe.get_node_names():
-            return False
-        clients = probe.get_client_names_and_types_by_node("mission", "/")
-        return any("_action/send_goal" in name for name, _types in clients)
-
-    assert spin_until(executor, constructed, 120.0)
+    # Built (its constructor's last line is out): a signal while it is being built is another
+    # case (the runner's "stopped while starting", exit 1).
+    proc = spawn(
+        [*MISSION, "-p", "headings:=[0.0, 0.0]", "-p", "charge_levels:=[0.5, 0.5]"],
+        ready_line="waiting for the hop server",
+        timeout_s=120.0,
+    )
     proc.send_signal(signum)
     assert spin_until(executor, lambda: proc.poll() is not None, 60.0)
     assert proc.stdout is not None

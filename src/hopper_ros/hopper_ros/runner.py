@@ -10,6 +10,7 @@ surfaces.
 from __future__ import annotations
 
 import os
+import sys
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -158,9 +159,20 @@ def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
 def run(
     node_factory: Callable[[], Node], args: list[str] | None = None, summary: bool = False
 ) -> Node:
-    """The whole ``main()``: init, build, spin, optional summary line, destroy, shut down."""
+    """The whole ``main()``: init, build, spin, optional summary line, destroy, shut down.
+
+    A signal while the node is being built (rclpy's handler shuts the context down, and the
+    next entity the constructor creates fails) exits with status 1 and one line, not a
+    traceback: the node was stopped before it ever ran.
+    """
     rclpy.init(args=args)
-    node = node_factory()
+    try:
+        node = node_factory()
+    except (Exception, KeyboardInterrupt) as e:
+        if rclpy.ok():
+            raise
+        print(f"stopped while starting: {type(e).__name__}: {e}", file=sys.stderr, flush=True)
+        raise SystemExit(1) from None
     try:
         # Nodes that end by themselves (the simulator's duration, a mission) set ``finished``.
         spin_node(node, lambda: bool(getattr(node, "finished", False)))
