@@ -292,3 +292,17 @@ def test_a_late_tick_does_not_stretch_the_last_screw_speed() -> None:
     assert turn.total_rad == 0.0
     turn.add(2.1, 4.0)
     assert turn.total_rad == pytest.approx(0.3)
+
+
+def test_a_start_after_a_long_rest_period_integrates_the_screw_from_the_start() -> None:
+    """At rest the node ticks at 10 Hz: the first step after a start must count the screw's
+    turning since the start, not since the last rest tick."""
+    ctl = controller()
+    ctl.restore(0.3, 0.0, pawl_engaged=True, nut_retracted=False)
+    held = dict(pawl_engaged=True, nut_extended=False)
+    ctl.update(sensors(0.0, **held))
+    assert ctl.phase is Phase.LOCKED
+    ctl.start(Operation.CHARGE, sensors(0.09, **held), charge_level=0.9)  # 90 ms after it
+    speed = ctl.config.screw_speed_rad_s
+    ctl.update(sensors(0.1, screw_velocity_rad_s=speed, **held))  # 10 ms of turning
+    assert ctl.charge_level == pytest.approx(0.3 + speed * 0.01 / ctl.config.stroke_screw_rad)

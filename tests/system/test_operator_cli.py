@@ -99,7 +99,7 @@ def wait_ready() -> dict[str, Any]:
     raise AssertionError(f"the robot never got ready: {status}\n{stack_log_tail()}")
 
 
-@pytest.mark.timeout(600)  # a guard on processes: the session is ~3 min alone, more under load
+@pytest.mark.timeout(900)  # a guard on processes: ~3 min alone, 10 min under two busy loops
 def test_operator_session(stack: subprocess.Popen[str]) -> None:
     status = wait_ready()
     assert stack.poll() is None

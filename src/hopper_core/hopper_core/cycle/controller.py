@@ -311,6 +311,12 @@ class CycleController:
         goal = math.nan
         if needs_heading:
             goal = self._steering_goal(sensors, heading_rad)
+        # Tracked up to this instant (the charge and heading as they were at rest): the first
+        # step after a start then integrates the screw from the start, not from the last
+        # update, which at the rest rate may lie a long period back.
+        if not math.isnan(self._last_time_s):
+            self._track(sensors, max(0.0, sensors.time_s - self._last_time_s))
+            self._last_time_s = sensors.time_s
         self._runs += 1
         self._run = _Run(
             operation=operation,
