@@ -65,6 +65,17 @@ def _fn_rise(r: HopResult) -> float:
     return float(np.max(fn) / fn[0]) if fn[0] > 0.0 else math.inf
 
 
+def _ft_onset(r: HopResult) -> float:
+    ft = r.series.tangential_force
+    peak = float(np.max(ft))
+    return float(ft[0] / peak) if peak > 0.0 else math.inf
+
+
+def _ft_peak_time(r: HopResult) -> float:
+    s = r.series
+    return float(s.t[int(np.argmax(s.tangential_force))] / s.t[-1]) if s.t[-1] > 0.0 else 0.0
+
+
 #: What a hop can be observed by (name → value from a simulated hop).
 METRICS: dict[str, Callable[[HopResult], float]] = {
     "range_m": lambda r: r.range_m,
@@ -77,6 +88,8 @@ METRICS: dict[str, Callable[[HopResult], float]] = {
     "trunk_rotation_deg": lambda r: math.degrees(r.trunk_rotation_rad),
     "kinetic_energy_j": lambda r: r.kinetic_energy_j,
     "normal_force_rise": _fn_rise,
+    "tangential_force_onset": _ft_onset,
+    "tangential_force_peak_time": _ft_peak_time,
     "liftoff_tilt_deg": lambda r: math.degrees(float(r.series.q1[-1])),
     "landing_x_m": lambda r: r.landing_x_m,
 }
@@ -97,7 +110,13 @@ ENERGY_BALANCE_TOL = 1e-4
 
 @dataclass(frozen=True)
 class Observation:
-    """One observed quantity: ``value`` ± ``tolerance`` and/or bounds ``lower``/``upper``."""
+    """One observed quantity: ``value`` ± ``tolerance`` and/or bounds ``lower``/``upper``.
+
+    ``hard_lower``/``hard_upper`` are limits, not targets: a candidate outside them is
+    infeasible, like one that fails a design check (Deb's rule; :meth:`excess` is its
+    violation). The soft bounds can then sit inside the hard ones, so that the optimum keeps a
+    margin to a figure a test asserts (e.g. trunk rotation: soft ≤ 4.5°, hard ≤ 5°).
+    """
 
     metric: str
     value: float | None
@@ -105,6 +124,22 @@ class Observation:
     lower: float | None
     upper: float | None
     source: str
+    hard_lower: float | None = None
+    hard_upper: float | None = None
+
+    def excess(self, model: float) -> float:
+        """How far ``model`` lies outside the hard limits, in tolerances (0 inside them)."""
+        if self.hard_lower is None and self.hard_upper is None:
+            return 0.0
+        if not math.isfinite(model):
+            return 1e3
+        scale = self.tolerance if self.tolerance else 1.0
+        e = 0.0
+        if self.hard_upper is not None and model > self.hard_upper:
+            e += (model - self.hard_upper) / scale
+        if self.hard_lower is not None and model < self.hard_lower:
+            e += (self.hard_lower - model) / scale
+        return e
 
     def residual(self, model: float) -> float:
         """Normalised residual: (model − value)/tolerance, or the bound's excess over tolerance."""
@@ -129,7 +164,7 @@ class Observation:
             ok = ok and model <= self.upper
         if self.lower is not None:
             ok = ok and model >= self.lower
-        return ok
+        return ok and self.excess(model) == 0.0
 
 
 @dataclass(frozen=True)
@@ -181,7 +216,14 @@ def load_observations(path: str | Path) -> tuple[ObservedHop, ...]:
                 _opt(entry, "lower", w),
                 _opt(entry, "upper", w),
                 str(entry.get("source", "")),
+                _opt(entry, "hard_lower", w),
+                _opt(entry, "hard_upper", w),
             )
+            unknown = set(entry) - {
+                "value", "tolerance", "lower", "upper", "source", "hard_lower", "hard_upper"
+            }
+            if unknown:
+                raise ConfigError(f"{w}: unknown keys {sorted(unknown)}")
             if o.value is None and o.lower is None and o.upper is None:
                 raise ConfigError(f"{w} needs a value or a bound")
             if o.tolerance is not None and not o.tolerance > 0.0:
@@ -317,7 +359,8 @@ class FitObjective:
         Hops with a flight metric (:data:`FLIGHT_METRICS`) also fly, at
         :data:`FIT_FLIGHT_STEP_S`. The first hop's stance, and the same stance without
         friction, must close their energy balance to :data:`ENERGY_BALANCE_TOL` of the spring
-        energy; each excess counts as a design violation (relative to the tolerance).
+        energy; each excess counts as a design violation (relative to the tolerance), and so
+        does each observation outside its hard limits (:meth:`Observation.excess`).
         """
         flight_opts = dataclasses.replace(self.options, flight_step_s=FIT_FLIGHT_STEP_S)
         try:
@@ -326,6 +369,7 @@ class FitObjective:
             residuals: list[float] = []
             values: list[float] = []
             accuracy: list[float] = []
+            hard = 0.0
             for i, hop in enumerate(self.hops):
                 fly = any(o.metric in FLIGHT_METRICS for o in hop.observations)
                 res = simulate_hop(
@@ -341,6 +385,7 @@ class FitObjective:
                     v = METRICS[o.metric](res)
                     values.append(v)
                     residuals.append(o.residual(v))
+                    hard += o.excess(v)
                 if i == 0:
                     free = simulate_hop(
                         p, hop.charge, hop.gravity, 0.0, 0.0, self.options, flight=False
@@ -350,6 +395,7 @@ class FitObjective:
             return Evaluation(INFEASIBLE_COST * 10.0, (), (), math.inf, str(e))
         cost = float(sum(r * r for r in residuals))
         viol = report.violation + sum(max(a / ENERGY_BALANCE_TOL - 1.0, 0.0) for a in accuracy)
+        viol += hard
         if viol > 0.0:
             cost = INFEASIBLE_COST * (1.0 + viol)
         return Evaluation(cost, tuple(residuals), tuple(values), viol)
@@ -530,6 +576,8 @@ def residual_table(hops: Sequence[ObservedHop], ev: Evaluation) -> list[dict[str
                     "tolerance": o.tolerance,
                     "lower": o.lower,
                     "upper": o.upper,
+                    "hard_lower": o.hard_lower,
+                    "hard_upper": o.hard_upper,
                     "model": model,
                     "residual": ev.residuals[i] if i < len(ev.residuals) else math.nan,
                     "met": o.met(model),
