@@ -220,7 +220,13 @@ def load_observations(path: str | Path) -> tuple[ObservedHop, ...]:
                 _opt(entry, "hard_upper", w),
             )
             unknown = set(entry) - {
-                "value", "tolerance", "lower", "upper", "source", "hard_lower", "hard_upper"
+                "value",
+                "tolerance",
+                "lower",
+                "upper",
+                "source",
+                "hard_lower",
+                "hard_upper",
             }
             if unknown:
                 raise ConfigError(f"{w}: unknown keys {sorted(unknown)}")
