@@ -43,6 +43,27 @@ def test_bad_observation_file_is_refused(tmp_path: Path) -> None:
         load_observations(f)
 
 
+def test_hard_limits_are_read_and_make_a_candidate_infeasible(tmp_path: Path) -> None:
+    # The figures tests/core asserts of the shipped file are limits, not targets.
+    first = {o.metric: o for o in load_observations(PAPER)[0].observations}
+    trunk = first["trunk_rotation_deg"]
+    assert trunk.hard_upper == 5.0 and trunk.upper is not None and trunk.upper < 5.0
+    assert trunk.excess(4.9) == 0.0 and trunk.met(4.4) and not trunk.met(4.9)
+    assert trunk.excess(5.25) == pytest.approx(0.25 / trunk.tolerance)
+    assert not trunk.met(5.1)
+    assert first["range_m"].hard_lower == 0.9 and first["range_m"].hard_upper == 1.1
+    threshold = {h.mu_s: h.observations[0] for h in load_observations(PAPER)[1:]}
+    assert threshold[1.0].hard_upper == 0.004 and threshold[1.0].upper < 0.004
+    assert threshold[0.97].hard_lower == 0.004
+    f = tmp_path / "o.yaml"
+    f.write_text(
+        "schema: hopper-observations/1\nhops:\n"
+        "  - observed: {range_m: {value: 1, tolerance: 0.1, hard_low: 0.9}}\n"
+    )
+    with pytest.raises(ConfigError, match="unknown keys"):
+        load_observations(f)
+
+
 def _tiny_fit(seed: int, workers: int) -> FitResult:
     # Every free entry, every observed hop, the smallest budget: population 1 x 17, one
     # generation, a few polish steps (about 50 evaluations).
