@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 from scipy.optimize import differential_evolution, minimize
+from scipy.stats import qmc
 
 from hopper_core.dynamics.design import DesignReport, design_check
 from hopper_core.dynamics.hop import HopResult, simulate_hop
@@ -42,6 +43,7 @@ __all__ = [
     "FLIGHT_METRICS",
     "INFEASIBLE_COST",
     "METRICS",
+    "START_SPREAD",
     "FitObjective",
     "FitResult",
     "FitVariable",
@@ -58,6 +60,14 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Any candidate failing a design check costs at least this (more than any feasible one).
 INFEASIBLE_COST = 1e6
+
+#: The initial population's half-width around the start, as a fraction of each bound's range
+#: (:func:`fit`). A start a previous fit found sits on the edges of several limits (a design
+#: check, the energy balance, a hard observation); a global Latin hypercube then puts no
+#: candidate near it, and the search never leaves the start (a run from ``buildable.yaml``
+#: found no better candidate in 17 generations). 2 %: a quarter of the first candidates
+#: around ``buildable.yaml`` came closer to feasible than it.
+START_SPREAD = 0.02
 
 
 def _fn_rise(r: HopResult) -> float:
@@ -443,10 +453,13 @@ def fit(  # noqa: PLR0917
     progress: Callable[[int, float], None] | None = None,
     tol: float = 0.01,
     polish_evaluations: int = 1000,
+    start_spread: float | None = START_SPREAD,
 ) -> FitResult:
     """Fit ``variables`` to ``hops`` (differential evolution, seeded) on ``executor``.
 
-    The start (the file's own values, clipped into the bounds) joins the initial population.
+    The start (the file's own values, clipped into the bounds) joins the initial population;
+    the rest of it is a Latin hypercube (seeded) within ``start_spread`` of each bound's range
+    around the start (:data:`START_SPREAD`; ``None``: over the whole bounds, a global search).
     The search stops when the population has converged (the spread of its costs within
     ``tol`` of their mean, SciPy's criterion) or after ``max_generations``; a bounded
     Nelder–Mead polish of at most ``polish_evaluations`` (0: none) then refines the best
@@ -472,6 +485,13 @@ def fit(  # noqa: PLR0917
         if progress is not None:
             progress(counter["gen"], float(intermediate_result.fun))
 
+    rng = np.random.default_rng(seed)
+    lb, ub = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
+    init: str | FloatArray = "latinhypercube"
+    if start_spread is not None:
+        size = max(popsize * len(bounds), 5)
+        u = qmc.LatinHypercube(d=len(bounds), rng=rng).random(size - 1)
+        init = np.vstack([x0, np.clip(x0 + (2.0 * u - 1.0) * start_spread * (ub - lb), lb, ub)])
     t0 = clock.monotonic() if clock is not None else None
     start = objective.evaluate(x0)
     out = differential_evolution(
@@ -480,13 +500,13 @@ def fit(  # noqa: PLR0917
         maxiter=max_generations,
         popsize=popsize,
         tol=tol,
-        rng=np.random.default_rng(seed),
+        rng=rng,
         x0=x0,
         polish=False,
         updating="deferred",
         workers=mapper,
         callback=callback,
-        init="latinhypercube",
+        init=init,
     )
     best_x = np.asarray(out.x, dtype=np.float64)
     best_cost = float(out.fun)
