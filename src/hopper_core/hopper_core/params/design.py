@@ -86,7 +86,7 @@ class DesignData:
             if spec.unit == "deg":
                 value = math.degrees(value)
             tree.setdefault(group, {})[name] = {
-                "value": float(f"{value:.6g}"),
+                "value": float(f"{value:.9g}"),
                 "unit": spec.unit,
                 "source": self.source[spec.key],
             }
