@@ -23,19 +23,22 @@ from hopper_core.params import default_params_path, load_params
 from hopper_core.params.design import load_design
 
 BUILDABLE = default_params_path().parent / "buildable.yaml"
+RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
 
 
-def test_packaged_file_fails_exactly_the_checks_issue_11_names() -> None:
+def test_issue3_reconstruction_fails_exactly_the_checks_issue_11_names() -> None:
     # The issue-3 Table 1 reproduces the paper's range/apex but is not buildable (issue 11).
-    report = design_check(params(), load_design())
+    report = design_check(load_params(RECONSTRUCTION), load_design(RECONSTRUCTION))
     failed = {
         c.name.split(" ")[0] + " " + c.name.split(" ")[1] for c in report.checks if not c.passed
     }
     assert failed == {"spring body", "spring hook", "gear 2-6:", "gear 3-5:", "trunk: COM"}
 
 
-def test_fitted_buildable_file_passes_every_design_check() -> None:
-    report = design_check(load_params(BUILDABLE), load_design(BUILDABLE))
+@pytest.mark.parametrize("path", [None, BUILDABLE], ids=["packaged", "buildable"])
+def test_shipped_and_fitted_files_pass_every_design_check(path: Path | None) -> None:
+    # issue 11: the packaged hopper.yaml is the fit (buildable.yaml, the fit's own output).
+    report = design_check(load_params(path), load_design(path))
     assert [c.name for c in report.checks if not c.passed] == []
     assert report.figures["total_mass_kg"] == pytest.approx(1.3, abs=1e-6)
 
@@ -86,7 +89,8 @@ def test_cli_exit_code_follows_the_checks(
     assert main(["design-check", "--json", "--params", str(BUILDABLE)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["passed"] is True and all(c["source"] for c in out["checks"])
-    assert main(["design-check"]) == 1
+    assert main(["design-check"]) == 0  # the packaged file (issue 11)
+    assert main(["design-check", "--params", str(RECONSTRUCTION)]) == 1
     capsys.readouterr()
     tree = yaml.safe_load(BUILDABLE.read_text())
     tree["design"]["gears"]["face_width_max"]["value"] = 0.0011

@@ -9,6 +9,7 @@ from hopper_core.dynamics import IntegratorOptions, kernel
 from hopper_core.dynamics.hop import build_dynamics, initial_record
 from hopper_core.dynamics.model import ContactMode
 from hopper_core.dynamics.newmark import run_phase
+from hopper_core.params import default_params_path, load_params
 
 MODES = (
     ContactMode(airborne=True),
@@ -17,6 +18,10 @@ MODES = (
     ContactMode(airborne=False, flat=True, stick=False, sigma=1),
     ContactMode(airborne=False, flat=False, stick=False, sigma=-1),
 )
+
+#: The file these figures were recorded on: the issue-3 reconstruction, the packaged file until
+#: issue 11 shipped a fitted one (the regression is about the integrator, not the parameters).
+RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
 
 #: Liftoff of the default takeoff before the speed-ups (allocating kernel, quadratic predictor).
 LIFTOFF_T_BEFORE = 0.06808858412213302
@@ -105,7 +110,7 @@ def test_predictor_extrapolates_cubics_exactly() -> None:
 
 
 def test_takeoff_equals_the_result_before_the_speedups() -> None:
-    p = params()
+    p = load_params(RECONSTRUCTION)
     dyn = build_dynamics(p, 1.0, 9.81, 1.1, 0.7)
     start = initial_record(dyn, p, 1.0)
     opts = IntegratorOptions()

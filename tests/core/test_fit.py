@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
@@ -26,6 +27,7 @@ from hopper_core.params.design import load_design
 
 PAPER = default_params_path().parent / "observations" / "paper.yaml"
 BUILDABLE = default_params_path().parent / "buildable.yaml"
+RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
 
 
 def test_paper_observations_hold_the_papers_figures() -> None:
@@ -127,12 +129,18 @@ def test_written_file_loads_back(tmp_path: Path) -> None:
     assert load_design(out) == load_design()
 
 
-def test_buildable_file_is_a_feasible_fit_of_the_packaged_file() -> None:
-    # hopper-model fit --observations paper.yaml --out buildable.yaml (started from the
-    # packaged file): the fixed entries are the start's, the free ones marked fitted and in
-    # bounds, and the fit's objective finds it feasible (design checks, energy balance).
+def test_shipped_file_is_the_fit_and_a_feasible_fit_of_the_reconstruction() -> None:
+    # hopper-model fit --observations paper.yaml --params buildable.yaml --out buildable.yaml
+    # (the chain started from the issue-3 reconstruction): the fixed entries are the
+    # reconstruction's, the free ones marked fitted and in bounds, and the fit's objective
+    # finds it feasible (design checks, energy balance, the observations' hard limits). The
+    # packaged hopper.yaml carries the same values as the fit's output buildable.yaml.
     fitted, design = load_params(BUILDABLE), load_design(BUILDABLE)
-    start = params()
+    shipped = params()
+    for spec in SPEC:
+        assert getattr(shipped, spec.field) == getattr(fitted, spec.field), spec.key
+    assert load_design() == dataclasses.replace(design, source=load_design().source)
+    start = load_params(RECONSTRUCTION)
     fitted_keys = {k for k, note in fitted.source.items() if "hopper-model fit" in note}
     by_field = {s.field: s.key for s in SPEC}
     assert {by_field[v.name] for v in FIT_VARIABLES if v.name in by_field} <= fitted_keys
@@ -142,5 +150,13 @@ def test_buildable_file_is_a_feasible_fit_of_the_packaged_file() -> None:
     x = current_values(fitted, design, FIT_VARIABLES)
     for var, value in zip(FIT_VARIABLES, x, strict=True):
         assert var.lower <= value <= var.upper, var.name
-    ev = FitObjective(fitted, design, load_observations(PAPER), FIT_VARIABLES).evaluate(x)
+    hops = load_observations(PAPER)
+    ev = FitObjective(fitted, design, hops, FIT_VARIABLES).evaluate(x)
     assert ev.error == "" and ev.violation == 0.0
+    rows = residual_table(hops, ev)
+    hard = [r for r in rows if r["hard_lower"] is not None or r["hard_upper"] is not None]
+    assert all(
+        (r["hard_lower"] is None or r["model"] >= r["hard_lower"])
+        and (r["hard_upper"] is None or r["model"] <= r["hard_upper"])
+        for r in hard
+    )

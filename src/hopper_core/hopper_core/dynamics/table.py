@@ -159,11 +159,11 @@ def update_readme(readme: Path, table: str) -> None:
 
 
 def default_files() -> list[tuple[str, Path]]:
-    """The packaged file and the best buildable set the fit found (``buildable.yaml``)."""
+    """The packaged file (the fit, issue 11) and the issue-3 reconstruction it started from."""
     here = default_params_path()
     return [
-        ("shipped `hopper.yaml`", here),
-        ("buildable fit `buildable.yaml`", here.parent / "buildable.yaml"),
+        ("shipped `hopper.yaml` (fit)", here),
+        ("issue-3 reconstruction `reconstruction.yaml`", here.parent / "reconstruction.yaml"),
     ]
 
 
