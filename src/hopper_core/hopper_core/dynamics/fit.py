@@ -25,6 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 from scipy.optimize import differential_evolution, minimize
+from scipy.stats import qmc
 
 from hopper_core.dynamics.design import DesignReport, design_check
 from hopper_core.dynamics.hop import HopResult, simulate_hop
@@ -42,6 +43,7 @@ __all__ = [
     "FLIGHT_METRICS",
     "INFEASIBLE_COST",
     "METRICS",
+    "START_SPREAD",
     "FitObjective",
     "FitResult",
     "FitVariable",
@@ -59,10 +61,29 @@ FloatArray = npt.NDArray[np.float64]
 #: Any candidate failing a design check costs at least this (more than any feasible one).
 INFEASIBLE_COST = 1e6
 
+#: The initial population's half-width around the start, as a fraction of each bound's range
+#: (:func:`fit`). A start a previous fit found sits on the edges of several limits (a design
+#: check, the energy balance, a hard observation); a global Latin hypercube then puts no
+#: candidate near it, and the search never leaves the start (a run from ``buildable.yaml``
+#: found no better candidate in 17 generations). 2 %: a quarter of the first candidates
+#: around ``buildable.yaml`` came closer to feasible than it.
+START_SPREAD = 0.02
+
 
 def _fn_rise(r: HopResult) -> float:
     fn = r.series.normal_force
     return float(np.max(fn) / fn[0]) if fn[0] > 0.0 else math.inf
+
+
+def _ft_onset(r: HopResult) -> float:
+    ft = r.series.tangential_force
+    peak = float(np.max(ft))
+    return float(ft[0] / peak) if peak > 0.0 else math.inf
+
+
+def _ft_peak_time(r: HopResult) -> float:
+    s = r.series
+    return float(s.t[int(np.argmax(s.tangential_force))] / s.t[-1]) if s.t[-1] > 0.0 else 0.0
 
 
 #: What a hop can be observed by (name → value from a simulated hop).
@@ -77,6 +98,8 @@ METRICS: dict[str, Callable[[HopResult], float]] = {
     "trunk_rotation_deg": lambda r: math.degrees(r.trunk_rotation_rad),
     "kinetic_energy_j": lambda r: r.kinetic_energy_j,
     "normal_force_rise": _fn_rise,
+    "tangential_force_onset": _ft_onset,
+    "tangential_force_peak_time": _ft_peak_time,
     "liftoff_tilt_deg": lambda r: math.degrees(float(r.series.q1[-1])),
     "landing_x_m": lambda r: r.landing_x_m,
 }
@@ -97,7 +120,13 @@ ENERGY_BALANCE_TOL = 1e-4
 
 @dataclass(frozen=True)
 class Observation:
-    """One observed quantity: ``value`` ± ``tolerance`` and/or bounds ``lower``/``upper``."""
+    """One observed quantity: ``value`` ± ``tolerance`` and/or bounds ``lower``/``upper``.
+
+    ``hard_lower``/``hard_upper`` are limits, not targets: a candidate outside them is
+    infeasible, like one that fails a design check (Deb's rule; :meth:`excess` is its
+    violation). The soft bounds can then sit inside the hard ones, so that the optimum keeps a
+    margin to a figure a test asserts (e.g. trunk rotation: soft ≤ 4.5°, hard ≤ 5°).
+    """
 
     metric: str
     value: float | None
@@ -105,6 +134,22 @@ class Observation:
     lower: float | None
     upper: float | None
     source: str
+    hard_lower: float | None = None
+    hard_upper: float | None = None
+
+    def excess(self, model: float) -> float:
+        """How far ``model`` lies outside the hard limits, in tolerances (0 inside them)."""
+        if self.hard_lower is None and self.hard_upper is None:
+            return 0.0
+        if not math.isfinite(model):
+            return 1e3
+        scale = self.tolerance if self.tolerance else 1.0
+        e = 0.0
+        if self.hard_upper is not None and model > self.hard_upper:
+            e += (model - self.hard_upper) / scale
+        if self.hard_lower is not None and model < self.hard_lower:
+            e += (self.hard_lower - model) / scale
+        return e
 
     def residual(self, model: float) -> float:
         """Normalised residual: (model − value)/tolerance, or the bound's excess over tolerance."""
@@ -129,7 +174,7 @@ class Observation:
             ok = ok and model <= self.upper
         if self.lower is not None:
             ok = ok and model >= self.lower
-        return ok
+        return ok and self.excess(model) == 0.0
 
 
 @dataclass(frozen=True)
@@ -181,7 +226,20 @@ def load_observations(path: str | Path) -> tuple[ObservedHop, ...]:
                 _opt(entry, "lower", w),
                 _opt(entry, "upper", w),
                 str(entry.get("source", "")),
+                _opt(entry, "hard_lower", w),
+                _opt(entry, "hard_upper", w),
             )
+            unknown = set(entry) - {
+                "value",
+                "tolerance",
+                "lower",
+                "upper",
+                "source",
+                "hard_lower",
+                "hard_upper",
+            }
+            if unknown:
+                raise ConfigError(f"{w}: unknown keys {sorted(unknown)}")
             if o.value is None and o.lower is None and o.upper is None:
                 raise ConfigError(f"{w} needs a value or a bound")
             if o.tolerance is not None and not o.tolerance > 0.0:
@@ -317,7 +375,8 @@ class FitObjective:
         Hops with a flight metric (:data:`FLIGHT_METRICS`) also fly, at
         :data:`FIT_FLIGHT_STEP_S`. The first hop's stance, and the same stance without
         friction, must close their energy balance to :data:`ENERGY_BALANCE_TOL` of the spring
-        energy; each excess counts as a design violation (relative to the tolerance).
+        energy; each excess counts as a design violation (relative to the tolerance), and so
+        does each observation outside its hard limits (:meth:`Observation.excess`).
         """
         flight_opts = dataclasses.replace(self.options, flight_step_s=FIT_FLIGHT_STEP_S)
         try:
@@ -326,6 +385,7 @@ class FitObjective:
             residuals: list[float] = []
             values: list[float] = []
             accuracy: list[float] = []
+            hard = 0.0
             for i, hop in enumerate(self.hops):
                 fly = any(o.metric in FLIGHT_METRICS for o in hop.observations)
                 res = simulate_hop(
@@ -341,6 +401,7 @@ class FitObjective:
                     v = METRICS[o.metric](res)
                     values.append(v)
                     residuals.append(o.residual(v))
+                    hard += o.excess(v)
                 if i == 0:
                     free = simulate_hop(
                         p, hop.charge, hop.gravity, 0.0, 0.0, self.options, flight=False
@@ -350,6 +411,7 @@ class FitObjective:
             return Evaluation(INFEASIBLE_COST * 10.0, (), (), math.inf, str(e))
         cost = float(sum(r * r for r in residuals))
         viol = report.violation + sum(max(a / ENERGY_BALANCE_TOL - 1.0, 0.0) for a in accuracy)
+        viol += hard
         if viol > 0.0:
             cost = INFEASIBLE_COST * (1.0 + viol)
         return Evaluation(cost, tuple(residuals), tuple(values), viol)
@@ -391,10 +453,13 @@ def fit(  # noqa: PLR0917
     progress: Callable[[int, float], None] | None = None,
     tol: float = 0.01,
     polish_evaluations: int = 1000,
+    start_spread: float | None = START_SPREAD,
 ) -> FitResult:
     """Fit ``variables`` to ``hops`` (differential evolution, seeded) on ``executor``.
 
-    The start (the file's own values, clipped into the bounds) joins the initial population.
+    The start (the file's own values, clipped into the bounds) joins the initial population;
+    the rest of it is a Latin hypercube (seeded) within ``start_spread`` of each bound's range
+    around the start (:data:`START_SPREAD`; ``None``: over the whole bounds, a global search).
     The search stops when the population has converged (the spread of its costs within
     ``tol`` of their mean, SciPy's criterion) or after ``max_generations``; a bounded
     Nelder–Mead polish of at most ``polish_evaluations`` (0: none) then refines the best
@@ -420,6 +485,13 @@ def fit(  # noqa: PLR0917
         if progress is not None:
             progress(counter["gen"], float(intermediate_result.fun))
 
+    rng = np.random.default_rng(seed)
+    lb, ub = np.array([b[0] for b in bounds]), np.array([b[1] for b in bounds])
+    init: str | FloatArray = "latinhypercube"
+    if start_spread is not None:
+        size = max(popsize * len(bounds), 5)
+        u = qmc.LatinHypercube(d=len(bounds), rng=rng).random(size - 1)
+        init = np.vstack([x0, np.clip(x0 + (2.0 * u - 1.0) * start_spread * (ub - lb), lb, ub)])
     t0 = clock.monotonic() if clock is not None else None
     start = objective.evaluate(x0)
     out = differential_evolution(
@@ -428,13 +500,13 @@ def fit(  # noqa: PLR0917
         maxiter=max_generations,
         popsize=popsize,
         tol=tol,
-        rng=np.random.default_rng(seed),
+        rng=rng,
         x0=x0,
         polish=False,
         updating="deferred",
         workers=mapper,
         callback=callback,
-        init="latinhypercube",
+        init=init,
     )
     best_x = np.asarray(out.x, dtype=np.float64)
     best_cost = float(out.fun)
@@ -530,6 +602,8 @@ def residual_table(hops: Sequence[ObservedHop], ev: Evaluation) -> list[dict[str
                     "tolerance": o.tolerance,
                     "lower": o.lower,
                     "upper": o.upper,
+                    "hard_lower": o.hard_lower,
+                    "hard_upper": o.hard_upper,
                     "model": model,
                     "residual": ev.residuals[i] if i < len(ev.residuals) else math.nan,
                     "met": o.met(model),
