@@ -86,6 +86,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         self._states_pub: Any = None
         self._pacer = RestPacer(1.0)  # replaced by build() from the parameters
         self._pace_clock: SystemClock = SystemClock()
+        self._rest_slower = False
         super().__init__("servo_driver", ServoDriverNodeConfig, **kwargs)
         declare_config_parameters(self, BusSettings)
 
@@ -116,6 +117,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         cfg = self.node_config
         self._pacer = RestPacer(1.0 / min(cfg.rest_rate_hz, cfg.poll_rate_hz), cfg.rest_after_s)
         self._pace_clock = clock
+        self._rest_slower = cfg.rest_rate_hz < cfg.poll_rate_hz  # else: every turn polls
         worker.every(1.0 / cfg.poll_rate_hz, lambda: self._poll(driver))
         worker.every(
             self.node_config.diagnostics_period_s, lambda: self._publish_diagnostics(driver)
@@ -174,7 +176,8 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
     def _poll(self, driver: ServoBusDriver) -> None:
         if not self._active:
             return
-        if not self._pacer.due(self._pace_clock.monotonic(), at_rest(driver.states)):
+        resting = self._rest_slower and at_rest(driver.states)
+        if not self._pacer.due(self._pace_clock.monotonic(), resting):
             return  # at rest: this turn of the fast loop is skipped
         try:
             driver.step()

@@ -42,14 +42,14 @@ def test_real_drivers_fly_a_hop_on_the_wire_face(profile: str, tmp_path: Path) -
     assert out.returncode == 0, text[-4000:]
     assert "[mission] 1/1 hops done" in text, text[-4000:]
     # The world behind the ptys played the jump the cycle released: a full charge, and the
-    # model's range for it (about 0.9 m, as on the topic face).
+    # model's range for it (about 1 m, as on the topic face).
     jump = re.search(r"\[sim_wire\] jump 1: charge ([\d.]+), range ([\d.]+) m", text)
     assert jump is not None, text[-4000:]
     charge, range_m = float(jump.group(1)), float(jump.group(2))
     assert charge > 0.98
     expected = simulate_hop(load_params(), charge=charge).range_m
     assert abs(range_m - expected) < 6e-4  # printed to the millimetre
-    assert abs(range_m - 0.9) < 0.1
+    assert abs(range_m - 1.0) < 0.1  # the paper's "about 1 m"
     summary = re.search(
         r"\[sim_wire\] summary: .* 1 jump\(s\), at \(([-\d.]+), ([-\d.]+)\) m", text
     )
