@@ -131,7 +131,10 @@ def test_operator_session(stack: subprocess.Popen[str]) -> None:
     rc, res = hopper("hop", "--heading", "0", "--charge", "0.6")
     assert rc == 0, res
     assert res["hop_number"] == 1 and abs(res["charge_level"] - 0.6) < 0.03
-    assert res["landing_distance_m"] > res["com_range_m"] > 0.1
+    # The foot's landing and the COM's range describe one hop (which is longer depends on the
+    # takeoff angle: at 0.6 of the fitted Table 1 the hop is steep, 68 deg, and they agree).
+    assert res["com_range_m"] > 0.1 and res["landing_distance_m"] > 0.1, res
+    assert abs(res["landing_distance_m"] - res["com_range_m"]) < 0.5 * res["com_range_m"], res
     assert math.isfinite(res["flight_time_s"]) and not res["spring_held"]
     rc, res = hopper("hop", "--heading", "20", "--range", "0.5")
     assert rc == 0, res
