@@ -113,6 +113,22 @@ def test_states_published_sorted_and_calibrated(rig: Any) -> None:
     assert m.header.frame_id == "servo_bus"
 
 
+def steering_goal(goal_rad: float) -> ServoCommands:
+    """One joint-mode command to the steering servo (id 4)."""
+    msg = ServoCommands()
+    msg.commands = [
+        ServoCommand(
+            id=4,
+            mode=ServoCommand.MODE_JOINT,
+            goal=goal_rad,
+            speed=0.0,
+            torque_limit=math.nan,
+            torque_enable=True,
+        )
+    ]
+    return msg
+
+
 def poll_rate(probe: Probe) -> str | None:
     """The bus diagnostics' poll_rate ("full" or "rest") of the latest report."""
     for _, arr in reversed(probe.diags):
@@ -128,18 +144,7 @@ def test_polls_slowly_at_rest_and_at_full_rate_after_a_command(rig: Any) -> None
     node, probe, executor = rig
     assert spin_until(executor, lambda: poll_rate(probe) == "rest", 30.0), poll_rate(probe)
     assert node._pacer.resting
-    msg = ServoCommands()
-    msg.commands = [
-        ServoCommand(
-            id=4,
-            mode=ServoCommand.MODE_JOINT,
-            goal=0.3,
-            speed=0.0,
-            torque_limit=math.nan,
-            torque_enable=True,
-        )
-    ]
-    probe.commands.publish(msg)
+    probe.commands.publish(steering_goal(0.3))
     assert spin_until(executor, lambda: not node._pacer.resting, 10.0)
     assert spin_until(executor, lambda: poll_rate(probe) == "full", 10.0)
     assert spin_until(executor, lambda: poll_rate(probe) == "rest", 30.0)  # still again
@@ -147,18 +152,7 @@ def test_polls_slowly_at_rest_and_at_full_rate_after_a_command(rig: Any) -> None
 
 def test_command_moves_the_servo_and_bad_commands_are_refused(rig: Any) -> None:
     node, probe, executor = rig
-    msg = ServoCommands()
-    msg.commands = [
-        ServoCommand(
-            id=4,
-            mode=ServoCommand.MODE_JOINT,
-            goal=0.5,
-            speed=0.0,
-            torque_limit=math.nan,
-            torque_enable=True,
-        )
-    ]
-    probe.commands.publish(msg)
+    probe.commands.publish(steering_goal(0.5))
     assert spin_until(executor, lambda: abs(probe.latest().servos[3].position - 0.5) < 0.02, 3.0)
     for bad, reason in [
         (ServoCommand(id=9, goal=0.0, torque_limit=math.nan, torque_enable=True), "not configured"),
