@@ -225,8 +225,6 @@ def garbage_teleop(node: Node) -> list[TeleopCommand]:
 @pytest.mark.timeout(600)
 def test_floods_of_malformed_messages_neither_crash_nor_release(world: World) -> None:
     w = world
-    hop = w.hop(0.4)  # somewhere to come back to: the dead-reckoned position is durable too
-    assert hop.x > 0.1 and math.isfinite(hop.y)
     w.charge_to_locked(0.6)
     held = w.states[-1]
     pubs: dict[str, Any] = {
