@@ -414,7 +414,6 @@ def cmd_goto(c: OperatorClient, out: Out, args: argparse.Namespace) -> int:
     c.watch("state", HopperState, "hopper/state")
     c.watch("odom", Odometry, "odom")
     shortest, longest = args.shortest, args.longest
-    ratio = args.range_ratio  # COM range per m of foot landing distance; learnt from each hop
     flown: list[dict[str, Any]] = []
     for _ in range(args.max_hops + 1):
         c.latest.pop("state", None)
@@ -451,7 +450,8 @@ def cmd_goto(c: OperatorClient, out: Out, args: argparse.Namespace) -> int:
             f"goto: {len(plan)} hop(s) to go; next {step.distance_m:.2f} m at "
             f"{math.degrees(step.heading_rad):.0f} deg"
         )
-        result = _fly(c, step.heading_rad, None, step.distance_m * ratio, args.op_timeout)
+        # The odometry steps by the COM range: each planned step is asked for as that range.
+        result = _fly(c, step.heading_rad, None, step.distance_m, args.op_timeout)
         data = hop_data(result)
         flown.append(data)
         if not args.json:
@@ -459,9 +459,6 @@ def cmd_goto(c: OperatorClient, out: Out, args: argparse.Namespace) -> int:
         if result.error_code != 0:
             out.answer({**data, "hops": flown}, f"goto: stopped: {result.error_msg}")
             return int(result.error_code)
-        learnt = result.com_range / result.landing_distance if result.landing_distance > 0 else 0
-        if 0.5 <= learnt <= 1.5:  # a hop that landed on its side says little about the next
-            ratio = learnt
         c.latest.pop("odom", None)
         c.wait_for("odom")
     out.answer(
@@ -523,7 +520,6 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--within", type=float, default=0.15, help="arrived within this, m")
     p.add_argument("--shortest", type=float, default=0.3, help="shortest hop to plan, m")
     p.add_argument("--longest", type=float, default=0.85, help="longest hop to plan, m")
-    p.add_argument("--range-ratio", type=float, default=0.91, help="COM range per m landing")
     p.add_argument("--max-hops", type=int, default=20)
     for name in ("release", "abort", "discharge", "self-right", "reset"):
         sub.add_parser(name)

@@ -1177,7 +1177,8 @@ class CycleNode(Node):
             self._odometry_lost()
             return
         try:
-            self._odometry.hop(self._hop_heading, prediction.landing_x, self._hop_count)
+            # The COM range, as the simulated world moves (see hopper_core.cycle.odometry).
+            self._odometry.hop(self._hop_heading, prediction.range, self._hop_count)
         except CommandError as e:
             self._refuse(f"odometry: {e}; position unknown")
             self._odometry_lost()

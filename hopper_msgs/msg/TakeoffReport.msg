@@ -29,7 +29,7 @@ float64 peak_tangential_force  # N (absolute value)
 float64 constraint_residual_max  # max |Phi|,|Psi| over the takeoff after projection (m, rad)
 uint8 contact_end              # CONTACT_END_*
 bool landed_upright            # false = needs self-righting after landing
-float64 landing_x              # m, landing point of the foot along x
+float64 landing_x              # m, landing point of the foot along x (NaN = unresolved)
 # Time series over the takeoff. Invariant: all arrays below have the length of t.
 float64[] t                    # s since release
 float64[] normal_force         # N, Fn

@@ -1,10 +1,13 @@
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
-from _dynamics_helpers import paper_hop
+from _dynamics_helpers import paper_hop, params
 
-from hopper_core.dynamics import ballistic
+from hopper_core.dynamics import ballistic, simulate_hop
+from hopper_core.dynamics.hop import MAX_SCUFFS
 
 
 def test_flight_com_follows_the_closed_form_ballistic() -> None:
@@ -37,3 +40,22 @@ def test_touchdown_and_rest_state() -> None:
     assert 0.6 * r.range_m < r.landing_x_m < 1.4 * r.range_m
     assert r.landed_upright == land.upright
     assert land.upright == (land.tip_margin_j <= 0.0)
+
+
+def test_a_strike_on_the_way_up_is_a_scuff_not_the_landing() -> None:
+    """The legs swing at liftoff: at charges near 0.9 the toe strikes again a few ms later with
+    the COM rising. That strike is not the landing (it once put a 0.84 m hop 0.15 m ahead)."""
+    hops = [simulate_hop(params(), c) for c in (0.8, 0.85, 0.875, 0.9, 0.925, 0.95)]
+    assert any(h.landing is not None and h.landing.scuffs > 0 for h in hops)  # the path is run
+    for h in hops:
+        land = h.landing
+        assert land is not None
+        if land.contact == "unresolved":  # the toe kept pressing in: unknown, and said so
+            assert math.isnan(h.landing_x_m) and math.isnan(land.tip_margin_j)
+            assert not h.landed_upright and land.scuffs > MAX_SCUFFS
+            continue
+        # The landing is a strike with the COM coming down, about one range ahead.
+        vz_end = np.diff(land.flight_com[-3:, 1])
+        assert np.all(vz_end < 0.0), (h.charge, vz_end)
+        assert land.touchdown_time_s > h.takeoff_duration_s + 0.2, h.charge
+        assert 0.5 * h.range_m < h.landing_x_m < 2.0 * h.range_m, (h.charge, h.landing_x_m)

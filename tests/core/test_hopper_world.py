@@ -96,8 +96,8 @@ def test_release_jumps_as_the_model_predicts_and_lands_where_it_says() -> None:
     run_until(world, lambda: world.airborne, 1.0)
     assert not world.digital_inputs() & DI.FOOT_CONTACT
     run_until(world, lambda: not world.airborne, 2.0)
-    assert world.x_m == pytest.approx(result.landing_x_m * math.cos(0.5))
-    assert world.y_m == pytest.approx(result.landing_x_m * math.sin(0.5))
+    assert world.x_m == pytest.approx(result.range_m * math.cos(0.5))
+    assert world.y_m == pytest.approx(result.range_m * math.sin(0.5))
     assert bool(world.digital_inputs() & DI.UPRIGHT) == result.landed_upright
 
 

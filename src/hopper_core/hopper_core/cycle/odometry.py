@@ -2,8 +2,11 @@
 
 Frame ``odom``: x, y in m on the ground plane, origin where the robot stood at start, yaw in rad
 counter-clockwise from x (the frame of HopperState.heading). The robot cannot see where it
-lands; each hop moves it by the foot's landing distance the model predicted for the charge that
-was released (``TakeoffReport.landing_x``), along the heading it flew. Its uncertainty grows
+lands; each hop moves it by the COM range the model predicted for the charge that was released
+(``TakeoffReport.range``), along the heading it flew: the distance the simulated world moves it,
+and the one a range goal asks for. (Not the foot's first strike, ``landing_x``: the legs swing
+in flight, so where the foot strikes first jumps between neighbouring charges, and at some it is
+unresolved.) Its uncertainty grows
 with the distance travelled (``sigma_per_m`` of it, one standard deviation per axis).
 """
 

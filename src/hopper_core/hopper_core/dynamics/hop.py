@@ -9,6 +9,7 @@ are named like the ``hopper-model takeoff --json`` keys and map 1:1 onto
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -161,48 +162,37 @@ def simulate_takeoff(  # noqa: PLR0917
     return dyn, end, traj
 
 
-def _flight_and_landing(
-    dyn: HopperDynamics, liftoff: StepRecord, opts: IntegratorOptions
-) -> tuple[LandingState, float]:
-    link = dyn.linkage
-    traj = Trajectory()
-    flight_start = StepRecord(
-        liftoff.t, liftoff.q, liftoff.v, liftoff.a, liftoff.forces, ContactMode(airborne=True)
-    )
-    if not flight_start.mode.airborne:
-        raise DynamicsError("liftoff record is not airborne")
-    # In flight the COM is exactly ballistic; the integrator's O(h²) error in the COM is
-    # removed by translating the whole mechanism (H) onto the closed form, an exact invariant
-    # projection that leaves every constraint untouched.
-    c0 = link.com(liftoff.q)
-    v0 = link.com_jacobian(liftoff.q) @ liftoff.v
+#: Foot strikes on the way up that leave the COM rising (scuffs) the flight goes on
+#: through; more than this many in one flight is a foot chattering on the ground, not a flight.
+MAX_SCUFFS = 16
 
-    end, kind, traj = run_phase(
-        dyn,
-        flight_start,
-        opts,
-        lambda k: k == "touchdown",
-        t_max_s=liftoff.t + 60.0,
-        trajectory=traj,
-        ballistic=BallisticPath(c0, v0, liftoff.t),
-    )
-    if kind != "touchdown":
-        raise DynamicsError("no touchdown within 60 s of flight")
-    flight_t = traj.t
-    flight_com = link.coms(traj.q)
-    q, v = end.q, end.v
+
+@dataclass(frozen=True)
+class _Impact:
+    """One foot strike: the contact, its point, v⁺ and the impulses (N·s)."""
+
+    contact: str
+    point: FloatArray
+    v_plus: FloatArray
+    normal_ns: float
+    tangential_ns: float
+    slid: bool
+
+
+def _impact(dyn: HopperDynamics, q: FloatArray, v: FloatArray) -> _Impact:
+    """The strike of the lower foot point: plastic normal, Coulomb tangential (stick if inside
+    the cone, else sliding at mu_d against the contact's velocity)."""
+    link = dyn.linkage
     heel_z = float(q[IX_Z])
     toe = link.point_xy(q, ROW_TOE)
     contact_row = None if heel_z <= toe[1] else ROW_TOE
-    contact = "heel" if contact_row is None else "toe"
     Jc = np.zeros((2, NQ))
     if contact_row is None:
         Jc[0, IX_X] = Jc[1, IX_Z] = 1.0
         cpt = np.array([q[IX_X], q[IX_Z]])
     else:
         Jc = link.point_jacobian(q, contact_row)
-        cpt = toe
-    # Impulse-momentum: plastic normal, Coulomb tangential (stick if inside the cone).
+        cpt = np.asarray(toe, dtype=np.float64)
     v_plus, imp = dyn.impact(q, v, Jc)
     pt, pn = float(imp[0]), float(imp[1])
     slid = False
@@ -223,6 +213,80 @@ def _flight_and_landing(
         v_plus = sol[:NQ]
         pn = float(sol[-1])
         pt = -sigma * dyn.mu_d * pn
+    return _Impact("heel" if contact_row is None else "toe", cpt, v_plus, pn, pt, slid)
+
+
+def _unresolved_landing(traj: Trajectory, link: Linkage, t: float, scuffs: int) -> LandingState:
+    """A flight whose landing the model cannot resolve: every landing figure is NaN, and the
+    robot is taken to need righting (``upright`` False: the safe assumption for the world)."""
+    nan = float("nan")
+    return LandingState(
+        landing_x_m=nan,
+        touchdown_time_s=t,
+        contact="unresolved",
+        impact_normal_ns=nan,
+        impact_tangential_ns=nan,
+        slid_at_impact=False,
+        upright=False,
+        tip_margin_j=nan,
+        flight_com=link.coms(traj.q),
+        flight_t=traj.t,
+        scuffs=scuffs,
+    )
+
+
+def _flight_and_landing(
+    dyn: HopperDynamics, liftoff: StepRecord, opts: IntegratorOptions
+) -> tuple[LandingState, float]:
+    """Flight from liftoff to the landing, then the landing impact and the rest state.
+
+    The legs leave the ground swinging, and at some charges the toe strikes the ground again a
+    few ms after liftoff while the COM still rises at ~2 m/s. Such a strike is an impact like
+    any other (plastic normal, Coulomb tangential); if the COM was rising and still rises after
+    it, it was a scuff and the flight goes on from v⁺. The landing is the first strike on the
+    way down (or one that stops the rise). (Taking the scuff for the landing put the robot
+    0.15 m ahead after a 0.84 m hop, and made the landing jump by 0.9 m between neighbouring
+    charges.)
+    """
+    link = dyn.linkage
+    traj = Trajectory()
+    airborne = ContactMode(airborne=True)
+    start = StepRecord(liftoff.t, liftoff.q, liftoff.v, liftoff.a, liftoff.forces, airborne)
+    scuffs = 0
+    while True:
+        # In flight the COM is exactly ballistic; the integrator's O(h²) error in the COM is
+        # removed by translating the whole mechanism (H) onto the closed form, an exact
+        # invariant projection that leaves every constraint untouched.
+        c0 = link.com(start.q)
+        v0 = link.com_jacobian(start.q) @ start.v
+        end, kind, traj = run_phase(
+            dyn,
+            start,
+            opts,
+            lambda k: k == "touchdown",
+            t_max_s=liftoff.t + 60.0,
+            trajectory=traj,
+            ballistic=BallisticPath(c0, v0, start.t),
+        )
+        if kind != "touchdown":
+            raise DynamicsError("no touchdown within 60 s of flight")
+        q, v = end.q, end.v
+        strike = _impact(dyn, q, v)
+        vz_row = link.com_jacobian(q)[1]
+        if float(vz_row @ v) <= 0.0 or float(vz_row @ strike.v_plus) <= 0.0:
+            break  # struck on the way down, or the strike stopped the rise: the landing
+        scuffs += 1
+        if scuffs > MAX_SCUFFS:
+            # The toe keeps pressing into the ground with the COM rising: a contact this model
+            # has no stance mode for (it stands on the heel only). Where and how it lands is
+            # unknown, and said so.
+            return _unresolved_landing(traj, link, end.t, scuffs), traj.residual_max
+        a, f = dyn.solve(q, strike.v_plus, airborne)
+        start = StepRecord(end.t, q, strike.v_plus, a, f, airborne)
+    flight_t = traj.t
+    flight_com = link.coms(traj.q)
+    cpt, v_plus = strike.point, strike.v_plus
+    pn, pt, slid, contact = strike.normal_ns, strike.tangential_ns, strike.slid, strike.contact
     # Rest state: the robot pivots about the contact point as one body; it tips over the
     # contact if its forward rotational energy exceeds the barrier of lifting the COM above it.
     masses = link.mass
@@ -263,6 +327,7 @@ def _flight_and_landing(
         tip_margin_j=margin,
         flight_com=flight_com,
         flight_t=flight_t,
+        scuffs=scuffs,
     )
     return state, traj.residual_max
 

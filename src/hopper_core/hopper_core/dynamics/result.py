@@ -81,7 +81,9 @@ class LandingState:
     ``landing_x_m``: where the first foot point touched (m, ground frame); ``contact``:
     ``heel`` (H) or ``toe``; ``impact_*``: impulses (N·s); ``upright``: the robot settles on its
     foot (``False``: it tips over and needs self-righting); ``tip_margin_j``: energy (J) left
-    over the tipping barrier (> 0 tips over).
+    over the tipping barrier (> 0 tips over); ``scuffs``: foot strikes on the way up that left
+    the COM rising (the flight went on through them); ``contact`` ``unresolved``: the toe kept
+    pressing into the ground, and every landing figure is NaN.
     """
 
     landing_x_m: float
@@ -94,6 +96,7 @@ class LandingState:
     tip_margin_j: float
     flight_com: FloatArray
     flight_t: FloatArray
+    scuffs: int = 0
 
 
 @dataclass(frozen=True)

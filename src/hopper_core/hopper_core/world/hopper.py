@@ -407,9 +407,11 @@ class HopperWorld:
             t0 + result.takeoff_duration_s + flight_s,
         )
         x0, y0 = request.start_xy_m
+        # The robot comes to rest one COM range ahead (the step the cycle's odometry takes; the
+        # foot's first strike, landing_x_m, is a detail of the flight and may be unresolved).
         landing = (
-            x0 + result.landing_x_m * math.cos(request.heading_rad),
-            y0 + result.landing_x_m * math.sin(request.heading_rad),
+            x0 + result.range_m * math.cos(request.heading_rad),
+            y0 + result.range_m * math.sin(request.heading_rad),
         )
         self.jump_count += 1
         record = JumpRecord(
