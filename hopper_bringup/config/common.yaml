@@ -29,6 +29,8 @@
     charge_level: 1.0
     publish_rate_hz: 1.0           # Hz
     error_after_samples: 10        # implausible board reports in a row = ERROR, charge unknown
+    state_file: ""                 # harvest total kept across restarts: set per profile (robot.yaml)
+    state_period_s: 10.0           # s of node clock between writes of it
 
 /**/cycle:
   ros__parameters:

@@ -10,3 +10,6 @@
   ros__parameters:
     state_file: ~/.ros/hopper/cycle_state.json   # survives a restart (docs/supervision.md)
     event_log: ~/.ros/hopper/events.jsonl        # fsync'd JSON lines, rotated
+/**/power_monitor:
+  ros__parameters:
+    state_file: ~/.ros/hopper/power_state.json   # the harvest total survives a restart

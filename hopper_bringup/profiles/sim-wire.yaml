@@ -12,6 +12,7 @@ processes:
     ready: "ready servo="
 parameters:
   cycle.state_file: "{run_dir}/cycle_state.json"  # a fresh robot per run
+  power_monitor.state_file: "{run_dir}/power_state.json"
   cycle.event_log: out/events.jsonl  # beside the run's bag (relative to the working directory)
   servo_driver.port: "{run_dir}/servo"
   board_link.port: "{run_dir}/board"

@@ -5,6 +5,7 @@ use_sim_time: true          # every node but the clock source runs on the sim's 
 parameter_files: [common.yaml, mission.yaml, sim.yaml]  # in hopper_bringup/config (or absolute paths)
 parameters:                 # applied after the parameter files
   cycle.state_file: "{run_dir}/cycle_state.json"  # a fresh robot per run
+  power_monitor.state_file: "{run_dir}/power_state.json"
   cycle.event_log: out/events.jsonl  # beside the run's bag (relative to the working directory)
 nodes:
   - name: sim_node

@@ -8,10 +8,17 @@ Every board report is checked for plausibility in the core (:class:`PowerEstimat
 implausible one is dropped and counted in the diagnostics with the reason, never integrated;
 ``error_after_samples`` in a row make the diagnostic an ERROR and the charge unknown (NaN, so
 the budget refuses a hop) until a plausible report arrives.
+
+With ``state_file`` set, the harvested total survives a restart (:mod:`hopper_core.power.persist`:
+written atomically every ``state_period_s`` of the node's clock, on a writer thread, and when
+the node stops). A state file that cannot be read is said in the log and the diagnostics, and
+the total counts from 0 again.
 """
 
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass
 from typing import Any
 
@@ -20,7 +27,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
 from hopper_core.config import check, param
-from hopper_core.errors import HopperError
+from hopper_core.errors import ConfigError, HopperError
 from hopper_core.params import load_params
 from hopper_core.power import (
     BatteryParams,
@@ -29,9 +36,13 @@ from hopper_core.power import (
     SolarParams,
     energy_budget,
 )
+from hopper_core.power.persist import PowerRecord
+from hopper_core.power.persist import load as load_record
+from hopper_core.power.persist import save as save_record
 from hopper_core.power.spring import SpringEnergyCurve
 from hopper_msgs.msg import BoardState, EnergyBudget, SolarState
 from hopper_ros.convert import board_reading
+from hopper_ros.durable import BackgroundWriter
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
@@ -48,6 +59,10 @@ class PowerMonitorConfig:
         10, "", "implausible board reports in a row that make the diagnostic an ERROR", 1, 100000
     )
     params_file: str = param("", "", "mechanism parameter YAML; empty = packaged")
+    state_file: str = param("", "", "durable harvest total (atomic JSON); empty = not kept")
+    state_period_s: float = param(
+        10.0, "s", "node-clock time between writes of the state file", 0.1, 3600.0
+    )
 
     def __post_init__(self) -> None:
         check(self)
@@ -70,6 +85,13 @@ class PowerMonitorNode(Node):
         rate = config.publish_rate_hz
         self._battery_params = battery
         self._estimator = PowerEstimator(battery, solar, config.error_after_samples)
+        self._state_file = os.path.expanduser(config.state_file)
+        self._state_period_s = config.state_period_s
+        self._saved_at_s = -math.inf
+        self._restored = "not kept" if not self._state_file else "new"
+        if self._state_file:
+            self._restore()
+        self._writer = BackgroundWriter("power-durable", self.get_logger().error)
 
         self.create_subscription(BoardState, "board/state", self._on_board_state, 10)
         self._battery_pub = self.create_publisher(BatteryState, "power/battery", 10)
@@ -77,6 +99,38 @@ class PowerMonitorNode(Node):
         self._budget_pub = self.create_publisher(EnergyBudget, "power/budget", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_timer(1.0 / rate, self._publish)
+
+    def _restore(self) -> None:
+        try:
+            record = load_record(self._state_file)
+        except ConfigError as e:
+            self._restored = f"not restored ({e}); counting from 0"
+            self.get_logger().error(f"harvest total {self._restored}")
+            return
+        if record is not None:
+            self._estimator.solar_tracker.harvested_j = record.harvested_j
+            self._restored = f"restored {record.harvested_j:.1f} J"
+            self.get_logger().info(f"harvest total {self._restored} from {self._state_file}")
+
+    def _record(self) -> PowerRecord | None:
+        harvested = self._estimator.solar_tracker.harvested_j
+        if not (math.isfinite(harvested) and harvested >= 0.0):
+            return None  # never poisoned (the estimator refuses such samples); never kept either
+        return PowerRecord(harvested, self.get_clock().now().nanoseconds * 1e-9)
+
+    def _persist(self) -> None:
+        """Every state_period_s of the node clock: the harvest total, on the writer thread."""
+        if not self._state_file:
+            return
+        now_s = self.get_clock().now().nanoseconds * 1e-9
+        if now_s - self._saved_at_s < self._state_period_s and now_s >= self._saved_at_s:
+            return
+        record = self._record()
+        if record is None:
+            return
+        self._saved_at_s = now_s
+        path = self._state_file
+        self._writer.submit("power state write", lambda: save_record(path, record))
 
     def _on_board_state(self, msg: BoardState) -> None:
         try:
@@ -91,6 +145,7 @@ class PowerMonitorNode(Node):
         return self._estimator
 
     def _publish(self) -> None:
+        self._persist()
         now = self.get_clock().now().to_msg()
         est = self._estimator
         b, s = est.battery, est.solar
@@ -167,11 +222,21 @@ class PowerMonitorNode(Node):
                 KeyValue(key="dropped", value=str(est.dropped)),
                 KeyValue(key="dropped_in_a_row", value=str(est.consecutive_dropped)),
                 KeyValue(key="last_drop_reason", value=est.last_reason),
+                KeyValue(key="harvest_total", value=self._restored),
             ],
         )
         array = DiagnosticArray(status=[status])
         array.header.stamp = now
         self._diag_pub.publish(array)
+
+    def destroy_node(self) -> None:
+        """The last harvest total is on disk before the node goes (then the writer stops)."""
+        record = self._record() if self._state_file else None
+        if record is not None:
+            path = self._state_file
+            self._writer.submit("power state write", lambda: save_record(path, record))
+        self._writer.drain()
+        super().destroy_node()
 
     def summary(self) -> str:
         """One line on the battery, the sun and the next hop, printed when the node stops."""

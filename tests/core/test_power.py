@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -22,6 +23,7 @@ from hopper_core.power import (
     energy_budget,
     open_circuit_voltage,
 )
+from hopper_core.power import persist as power_persist
 from hopper_core.power.battery import soc_from_ocv
 
 #: The budget with a resolved spring energy (the node resolves 0 from the mechanism model).
@@ -354,3 +356,27 @@ def test_no_sequence_of_samples_makes_the_estimate_nan_for_good(
         assert 0.0 <= est.soc <= 1.0
     est.update(board(1e6))
     assert est.update(board(1e6 + 0.05)) and est.level is Level.OK
+
+
+# ----- the harvest total across a restart ------------------------------------------------------
+
+
+def test_the_harvest_total_survives_a_restart_and_a_bad_file_says_why(tmp_path: Path) -> None:
+    path = tmp_path / "state" / "power_state.json"
+    assert power_persist.load(path) is None  # a first start: nothing kept yet
+    power_persist.save(path, power_persist.PowerRecord(123.5, 60.0))
+    assert power_persist.load(path) == power_persist.PowerRecord(123.5, 60.0)
+    assert not list(path.parent.glob(".*tmp*"))  # the temporary file was renamed over it
+    for bad, why in (
+        ('{"schema": "hopper-power-state/1", "harvested_j": -1.0}', "not a total"),
+        ('{"schema": "hopper-power-state/1", "harvested_j": "12"}', "not a number"),
+        ('{"schema": "hopper-power-state/1", "harvested_j": true}', "not a number"),
+        ('{"schema": "hopper-cycle-state/1", "harvested_j": 1.0}', "not a hopper-power-state/1"),
+        ('{"schema": "hopper-power-state/1", "harvested_j": 1e4', "unreadable"),  # torn
+    ):
+        path.write_text(bad)
+        with pytest.raises(ConfigError, match=why):
+            power_persist.load(path)
+    for total in (math.nan, math.inf, -0.5):
+        with pytest.raises(ValueError, match="not a total to keep"):
+            power_persist.save(path, power_persist.PowerRecord(total))

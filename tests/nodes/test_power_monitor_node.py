@@ -4,6 +4,7 @@ implausible reports dropped and counted, never integrated."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -17,6 +18,7 @@ from sensor_msgs.msg import BatteryState
 
 from hopper_control.power_monitor import PowerMonitorNode
 from hopper_core.power.battery import soc_from_ocv
+from hopper_core.power.persist import load as power_load
 from hopper_core.robot import ADC_CHANNELS, BoardReading, quantise, sample
 from hopper_msgs.msg import BoardState, EnergyBudget, SolarState
 from hopper_ros.convert import board_state, time_msg
@@ -76,7 +78,11 @@ def report(t_s: float, **override: float) -> BoardState:
 
 class Rig:
     def __init__(
-        self, context: Context, executor: SingleThreadedExecutor, error_after: int = 5
+        self,
+        context: Context,
+        executor: SingleThreadedExecutor,
+        error_after: int = 5,
+        extra: list[Parameter] | None = None,
     ) -> None:
         self.executor = executor
         self.monitor = PowerMonitorNode(
@@ -84,6 +90,7 @@ class Rig:
             parameter_overrides=[
                 Parameter("publish_rate_hz", value=20.0),
                 Parameter("error_after_samples", value=error_after),
+                *(extra or []),
             ],
         )
         self.probe = Node("probe", context=context)
@@ -173,3 +180,50 @@ def test_missing_channels_and_link_down_are_reported_not_crashed(
     assert status.level == DiagnosticStatus.WARN
     rig.send(BoardState())  # link down: no values
     rig.diagnostic(lambda d: "link down" in d.message)
+
+
+def test_the_harvest_total_survives_a_restart(
+    ros_context: Context, executor: SingleThreadedExecutor, tmp_path: Path
+) -> None:
+    state = tmp_path / "power_state.json"
+    kept = [Parameter("state_file", value=str(state))]
+    rig = Rig(ros_context, executor, extra=kept)
+    for k in range(20):
+        rig.send(report(100.0 + 0.05 * k))
+    est = rig.monitor.estimator
+    assert est.solar is not None and est.solar.harvested_j > 0.0
+    harvested = est.solar.harvested_j
+    executor.remove_node(rig.monitor)
+    rig.monitor.destroy_node()  # a clean stop writes the total (a kill loses one period of it)
+    assert power_load(state) is not None and power_load(state).harvested_j == harvested
+
+    again = PowerMonitorNode(
+        context=ros_context,
+        parameter_overrides=[Parameter("publish_rate_hz", value=20.0), *kept],
+    )
+    executor.add_node(again)
+    assert again.estimator.solar_tracker.harvested_j == harvested
+    rig.monitor = again
+    rig.send(report(200.0))
+    rig.send(report(200.05))
+    assert again.estimator.solar is not None
+    assert again.estimator.solar.harvested_j > harvested  # counting on from the kept total
+    status = rig.diagnostic(lambda d: d.level == DiagnosticStatus.OK)
+    values = {kv.key: kv.value for kv in status.values}
+    assert values["harvest_total"] == f"restored {harvested:.1f} J"
+
+
+def test_an_unreadable_state_file_is_said_and_the_total_counts_from_zero(
+    ros_context: Context, executor: SingleThreadedExecutor, tmp_path: Path
+) -> None:
+    state = tmp_path / "power_state.json"
+    state.write_text('{"schema": "hopper-power-state/1", "harvested_j": NaN}')
+    rig = Rig(ros_context, executor, extra=[Parameter("state_file", value=str(state))])
+    assert rig.monitor.estimator.solar_tracker.harvested_j == 0.0
+    rig.send(report(100.0))
+    status = rig.diagnostic(lambda d: "harvest_total" in {kv.key for kv in d.values})
+    values = {kv.key: kv.value for kv in status.values}
+    assert (
+        values["harvest_total"].startswith("not restored")
+        and "counting from 0" in (values["harvest_total"])
+    )

@@ -2,23 +2,21 @@
 
 The cycle node writes a :class:`CycleRecord` on every change that matters (phase, charge
 estimate, hop count, heading, position estimate, fault): to a temporary file in the same
-directory, flushed and fsync'd, renamed over the old one, and the directory fsync'd, so after a
-power cut the file holds either the old record or the new one, never a torn one. On start the
-node restores it and checks it against the switches (:meth:`CycleController.restore`); it never
-releases on its own.
+directory, flushed and fsync'd, renamed over the old one, and the directory fsync'd
+(:mod:`hopper_core.jsonfile`), so after a power cut the file holds either the old record or the
+new one, never a torn one. On start the node restores it and checks it against the switches
+(:meth:`CycleController.restore`); it never releases on its own.
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
 import math
-import os
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any
 
 from hopper_core.errors import ConfigError
+from hopper_core.jsonfile import read_record, write_atomic
 
 SCHEMA = "hopper-cycle-state/1"
 
@@ -86,35 +84,16 @@ def _encode(value: Any) -> Any:
 
 
 def save(path: str | Path, record: CycleRecord) -> None:
-    """Write ``record`` atomically (temp file, fsync, rename, fsync of the directory)."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    data = {"schema": SCHEMA, **{k: _encode(v) for k, v in asdict(record).items()}}
-    tmp = target.with_name(f".{target.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(data, f, allow_nan=False)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, target)
-    with contextlib.suppress(OSError):  # not every filesystem lets a directory be fsync'd
-        fd = os.open(target.parent, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+    """Write ``record`` atomically (see :mod:`hopper_core.jsonfile`)."""
+    write_atomic(path, SCHEMA, {k: _encode(v) for k, v in asdict(record).items()})
 
 
 def load(path: str | Path) -> CycleRecord | None:
     """The saved record, None if there is none; ConfigError (with the reason) if it is bad."""
     target = Path(path)
-    if not target.exists():
+    data = read_record(target, SCHEMA, "cycle state")
+    if data is None:
         return None
-    try:
-        data = json.loads(target.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as e:
-        raise ConfigError(f"cycle state {target} unreadable: {e}") from e
-    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
-        raise ConfigError(f"cycle state {target}: not a {SCHEMA} record")
     values: dict[str, Any] = {}
     for f in fields(CycleRecord):
         if f.name not in data:
