@@ -24,12 +24,13 @@ Output: the line ``ready servo=PATH board=PATH`` once both ptys serve, then one 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import random
 import signal
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from types import FrameType
@@ -187,34 +188,53 @@ class WireFace:
         """Step the world to now (in steps of at most STEP_S); lines to print about jumps.
 
         The target is taken once per call, so a call does bounded work even when the world
-        falls behind (it then catches up over the next calls).
+        falls behind (it then catches up over the next calls). The emulators' locks are taken
+        per step, not for the whole call: after this process was starved (a loaded machine), the
+        catch-up does not hold every bus answer back until it is done.
         """
-        lines = []
+        lines: list[str] = []
         target = self.clock.monotonic() - self.t0
+        while self._step_towards(target, lines):
+            pass
+        with self._locked():
+            self._sync_board()
+            self._ahead.update()
+        return lines
+
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
         for lock in self._locks:
             lock.acquire()
         try:
-            while self.world.time_s + 1e-9 < target:
-                dt = min(STEP_S, target - self.world.time_s)
-                try:
-                    jump = self.world.step(dt)
-                except HopperError as e:
-                    # The takeoff model failed on this release: say so, the spring is spent.
-                    lines.append(f"jump not simulated: {e}")
-                if jump is not None:
-                    r = jump.result
-                    lines.append(
-                        f"jump {jump.number}: charge {jump.charge:.3f}, range {r.range_m:.3f} m, "
-                        f"landing {r.landing_x_m:.3f} m, {r.takeoff_speed_mps:.3f} m/s at "
-                        f"{math.degrees(r.takeoff_angle_rad):.1f} deg, "
-                        f"{'upright' if r.landed_upright else 'on its side'}"
-                    )
-            self._sync_board()
-            self._ahead.update()
+            yield
         finally:
             for lock in reversed(self._locks):
                 lock.release()
-        return lines
+
+    def _step_towards(self, target: float, lines: list[str]) -> bool:
+        """One world step towards ``target`` (under the emulators' locks); False once there."""
+        with self._locked():
+            if self.world.time_s + 1e-9 >= target:
+                return False
+            dt = min(STEP_S, target - self.world.time_s)
+            jump = None
+            try:
+                jump = self.world.step(dt)
+            except HopperError as e:
+                # The takeoff model failed on this release: say so, the spring is spent.
+                lines.append(f"jump not simulated: {e}")
+            if jump is not None:
+                r = jump.result
+                lines.append(
+                    f"jump {jump.number}: charge {jump.charge:.3f}, range {r.range_m:.3f} m, "
+                    f"landing {r.landing_x_m:.3f} m, {r.takeoff_speed_mps:.3f} m/s at "
+                    f"{math.degrees(r.takeoff_angle_rad):.1f} deg, "
+                    f"{'upright' if r.landed_upright else 'on its side'}"
+                )
+            # Between steps the board follows the world, so an answer given mid catch-up is
+            # the world's state of that step.
+            self._sync_board()
+            return True
 
     @property
     def board_path(self) -> str:
