@@ -22,7 +22,8 @@ from hopper_core.dynamics.design import (
 from hopper_core.params import default_params_path, load_params
 from hopper_core.params.design import load_design
 
-BUILDABLE = default_params_path().parent / "buildable.yaml"
+#: The fit's start (run 3's output, from the issue-3 reconstruction); hopper.yaml is fitted from it.
+FIT_START = default_params_path().parent / "fit_start.yaml"
 RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
 
 
@@ -35,9 +36,9 @@ def test_issue3_reconstruction_fails_exactly_the_checks_issue_11_names() -> None
     assert failed == {"spring body", "spring hook", "gear 2-6:", "gear 3-5:", "trunk: COM"}
 
 
-@pytest.mark.parametrize("path", [None, BUILDABLE], ids=["packaged", "buildable"])
+@pytest.mark.parametrize("path", [None, FIT_START], ids=["packaged", "fit start"])
 def test_shipped_and_fitted_files_pass_every_design_check(path: Path | None) -> None:
-    # issue 11: the packaged hopper.yaml is the fit (buildable.yaml, the fit's own output).
+    # issue 11: the packaged hopper.yaml is the fit's own output (from fit_start.yaml).
     report = design_check(load_params(path), load_design(path))
     assert [c.name for c in report.checks if not c.passed] == []
     assert report.figures["total_mass_kg"] == pytest.approx(1.3, abs=1e-6)
@@ -62,9 +63,14 @@ def test_smallest_pinion_and_allowables() -> None:
 def test_small_gears_and_a_trunk_com_off_the_trunk_fail() -> None:
     p = params()
     d = load_design()
-    small = design_check(p.replace(l4_m=0.008), d)
+    small = design_check(p.replace(l4_m=0.5 * p.l4_m), d)  # half the trunk gears' centre distance
     assert not small.passed
     assert any("gear 3-5" in c.name and not c.passed for c in small.checks)
+    # Smaller still, the linkage no longer closes: a failed check that says so, not a crash.
+    apart = design_check(p.replace(l4_m=0.008), d)
+    assert [c.name.split(" (")[0] for c in apart.checks if not c.passed] == [
+        "the mechanism assembles at full charge"
+    ]
     low_trunk = design_check(p.replace(h4_m=0.065, theta4_rad=math.radians(-78.6)), d)
     assert any(c.name.startswith("trunk: COM") and not c.passed for c in low_trunk.checks)
 
@@ -86,13 +92,13 @@ def test_foot_joints_sit_on_the_foot_and_bar_joints_clear_the_ground() -> None:
 def test_cli_exit_code_follows_the_checks(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["design-check", "--json", "--params", str(BUILDABLE)]) == 0
+    assert main(["design-check", "--json", "--params", str(FIT_START)]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["passed"] is True and all(c["source"] for c in out["checks"])
     assert main(["design-check"]) == 0  # the packaged file (issue 11)
     assert main(["design-check", "--params", str(RECONSTRUCTION)]) == 1
     capsys.readouterr()
-    tree = yaml.safe_load(BUILDABLE.read_text())
+    tree = yaml.safe_load(FIT_START.read_text())
     tree["design"]["gears"]["face_width_max"]["value"] = 0.0011
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(tree))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
@@ -26,7 +25,7 @@ from hopper_core.params import SPEC, default_params_path, load_params
 from hopper_core.params.design import load_design
 
 PAPER = default_params_path().parent / "observations" / "paper.yaml"
-BUILDABLE = default_params_path().parent / "buildable.yaml"
+FIT_START = default_params_path().parent / "fit_start.yaml"
 RECONSTRUCTION = default_params_path().parent / "reconstruction.yaml"
 
 
@@ -130,16 +129,12 @@ def test_written_file_loads_back(tmp_path: Path) -> None:
 
 
 def test_shipped_file_is_the_fit_and_a_feasible_fit_of_the_reconstruction() -> None:
-    # hopper-model fit --observations paper.yaml --params buildable.yaml --out buildable.yaml
-    # (the chain started from the issue-3 reconstruction): the fixed entries are the
-    # reconstruction's, the free ones marked fitted and in bounds, and the fit's objective
-    # finds it feasible (design checks, energy balance, the observations' hard limits). The
-    # packaged hopper.yaml carries the same values as the fit's output buildable.yaml.
-    fitted, design = load_params(BUILDABLE), load_design(BUILDABLE)
-    shipped = params()
-    for spec in SPEC:
-        assert getattr(shipped, spec.field) == getattr(fitted, spec.field), spec.key
-    assert load_design() == dataclasses.replace(design, source=load_design().source)
+    # hopper-model fit --observations paper.yaml --params fit_start.yaml --out hopper.yaml
+    # (the chain started from the issue-3 reconstruction: fit_start.yaml is run 3's output):
+    # the fixed entries are the reconstruction's, the free ones marked fitted and in bounds,
+    # and the fit's objective finds it feasible (design checks, energy balance, the
+    # observations' hard limits). The packaged hopper.yaml is the fit's output as written.
+    fitted, design = params(), load_design()
     start = load_params(RECONSTRUCTION)
     fitted_keys = {k for k, note in fitted.source.items() if "hopper-model fit" in note}
     by_field = {s.field: s.key for s in SPEC}
@@ -160,3 +155,14 @@ def test_shipped_file_is_the_fit_and_a_feasible_fit_of_the_reconstruction() -> N
         and (r["hard_upper"] is None or r["model"] <= r["hard_upper"])
         for r in hard
     )
+
+
+def test_the_refit_script_runs_the_command_the_shipped_file_names() -> None:
+    # The shipped file's header is written by `hopper-model fit` and names its command;
+    # scripts/refit.sh regenerates the file with that command and compares it byte for byte.
+    header = [ln[2:] for ln in default_params_path().read_text().splitlines() if ln[:2] == "# "]
+    command = next(ln for ln in header if ln.startswith("hopper-model fit ")).split()
+    script = (Path(__file__).parents[2] / "scripts" / "refit.sh").read_text()
+    args = next(ln for ln in script.splitlines() if ln.startswith('ARGS="'))[6:-1].split()
+    assert command == ["hopper-model", "fit", *(Path(a).name for a in args)]
+    assert (default_params_path().parent / args[args.index("--params") + 1]).exists()

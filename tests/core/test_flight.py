@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -14,8 +15,11 @@ def test_flight_com_follows_the_closed_form_ballistic() -> None:
     r = paper_hop()
     land = r.landing
     assert land is not None
-    t = land.flight_t - land.flight_t[0]
-    com = land.flight_com
+    # Up to the first strike on the way up (a scuff, if any) the COM is the takeoff's ballistic.
+    first = land.scuff_times_s[0] if land.scuffs else land.touchdown_time_s
+    seg = land.flight_t <= first
+    t = land.flight_t[seg] - land.flight_t[0]
+    com = land.flight_com[seg]
     v0 = np.array(
         [
             r.takeoff_speed_mps * np.cos(r.takeoff_angle_rad),
@@ -25,8 +29,20 @@ def test_flight_com_follows_the_closed_form_ballistic() -> None:
     exact = com[0] + np.outer(t, v0) + np.outer(0.5 * t * t, [0.0, -r.gravity_mps2])
     assert np.max(np.abs(com - exact)) < 1e-6
     rng, apex, _ = ballistic(v0[0], v0[1], r.gravity_mps2)
-    assert np.max(com[:, 1]) - com[0, 1] == pytest.approx(apex, abs=1e-4)
     assert rng == pytest.approx(r.range_m)
+    if not land.scuffs:
+        assert np.max(com[:, 1]) - com[0, 1] == pytest.approx(apex, abs=1e-4)
+    # Between strikes it is ballistic too: x linear, z a parabola of curvature -g/2.
+    edges = (land.flight_t[0], *land.scuff_times_s, land.touchdown_time_s)
+    for a, b in itertools.pairwise(edges):
+        inside = (land.flight_t > a) & (land.flight_t < b)
+        if inside.sum() < 10:
+            continue
+        ts = land.flight_t[inside] - a
+        cz = np.polyfit(ts, land.flight_com[inside, 1], 2)
+        cx = np.polyfit(ts, land.flight_com[inside, 0], 2)
+        assert cz[0] == pytest.approx(-0.5 * r.gravity_mps2, rel=1e-6), (a, b)
+        assert abs(cx[0]) < 1e-6, (a, b)
 
 
 def test_touchdown_and_rest_state() -> None:

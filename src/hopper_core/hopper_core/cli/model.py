@@ -268,8 +268,9 @@ def _fit(args: argparse.Namespace, params: HopperParams, gravity: float) -> int:
     header = [
         "Structural parameters of the hopper: the paper's Table 1, reconstructed, then fitted.",
         "Bai, Ge, Chen, Chen, IJARS 9 (2012), doi 10.5772/51930 lost Table 1. Written by",
-        f"hopper-model fit --observations {args.observations.name} --seed {args.seed}"
-        f" --generations {args.generations} --popsize {args.popsize}",
+        f"hopper-model fit --observations {args.observations.name}"
+        + (f" --params {args.params.name}" if args.params else "")
+        + f" --seed {args.seed} --generations {args.generations} --popsize {args.popsize}",
         f"(cost {ev.cost:.6g}, design checks {'pass' if feasible else 'FAIL'}); see",
         "docs/dynamics.md. Frames and angle conventions: hopper_core/mechanism/linkage.py.",
     ]

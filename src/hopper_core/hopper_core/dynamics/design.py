@@ -589,7 +589,15 @@ def design_check(
 ) -> DesignReport:
     """Every design check of a parameter file, for the paper's hop (full charge, μs 1.1/0.7)."""
     report = DesignReport()
-    q_full = locked_pose(params, params.l5_max_m)
+    try:
+        q_full = locked_pose(params, params.l5_max_m)
+    except DynamicsError as e:  # a failed check, not an exception: the file is what is wrong
+        report.checks.append(
+            Check(
+                f"the mechanism assembles at full charge ({e})", math.inf, 0.0, "1", "max", "model"
+            )
+        )
+        return report
     link = Linkage(params, params.l5_max_m)
     pts = link.points(q_full)
     try:

@@ -64,9 +64,9 @@ INFEASIBLE_COST = 1e6
 #: The initial population's half-width around the start, as a fraction of each bound's range
 #: (:func:`fit`). A start a previous fit found sits on the edges of several limits (a design
 #: check, the energy balance, a hard observation); a global Latin hypercube then puts no
-#: candidate near it, and the search never leaves the start (a run from ``buildable.yaml``
+#: candidate near it, and the search never leaves the start (a run from ``fit_start.yaml``
 #: found no better candidate in 17 generations). 2 %: a quarter of the first candidates
-#: around ``buildable.yaml`` came closer to feasible than it.
+#: around ``fit_start.yaml`` came closer to feasible than it.
 START_SPREAD = 0.02
 
 
@@ -102,10 +102,12 @@ METRICS: dict[str, Callable[[HopResult], float]] = {
     "tangential_force_peak_time": _ft_peak_time,
     "liftoff_tilt_deg": lambda r: math.degrees(float(r.series.q1[-1])),
     "landing_x_m": lambda r: r.landing_x_m,
+    # Foot strikes on the way up the flight went on through (LandingState.scuffs).
+    "scuffs": lambda r: float(r.landing.scuffs) if r.landing is not None else math.nan,
 }
 
 #: Metrics that need the flight and landing (the others need only the stance).
-FLIGHT_METRICS = frozenset({"landing_x_m"})
+FLIGHT_METRICS = frozenset({"landing_x_m", "scuffs"})
 
 #: The fit's flight step (s): coarser than the default (62.5 us), at a quarter of the cost.
 #: 0.5 ms is not enough: it steps over a toe that strikes the ground 13 ms after liftoff (a

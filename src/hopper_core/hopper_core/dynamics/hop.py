@@ -216,7 +216,9 @@ def _impact(dyn: HopperDynamics, q: FloatArray, v: FloatArray) -> _Impact:
     return _Impact("heel" if contact_row is None else "toe", cpt, v_plus, pn, pt, slid)
 
 
-def _unresolved_landing(traj: Trajectory, link: Linkage, t: float, scuffs: int) -> LandingState:
+def _unresolved_landing(
+    traj: Trajectory, link: Linkage, t: float, scuff_times: tuple[float, ...]
+) -> LandingState:
     """A flight whose landing the model cannot resolve: every landing figure is NaN, and the
     robot is taken to need righting (``upright`` False: the safe assumption for the world)."""
     nan = float("nan")
@@ -231,7 +233,7 @@ def _unresolved_landing(traj: Trajectory, link: Linkage, t: float, scuffs: int) 
         tip_margin_j=nan,
         flight_com=link.coms(traj.q),
         flight_t=traj.t,
-        scuffs=scuffs,
+        scuff_times_s=scuff_times,
     )
 
 
@@ -252,7 +254,7 @@ def _flight_and_landing(
     traj = Trajectory()
     airborne = ContactMode(airborne=True)
     start = StepRecord(liftoff.t, liftoff.q, liftoff.v, liftoff.a, liftoff.forces, airborne)
-    scuffs = 0
+    scuff_times: list[float] = []
     while True:
         # In flight the COM is exactly ballistic; the integrator's O(h²) error in the COM is
         # removed by translating the whole mechanism (H) onto the closed form, an exact
@@ -275,12 +277,12 @@ def _flight_and_landing(
         vz_row = link.com_jacobian(q)[1]
         if float(vz_row @ v) <= 0.0 or float(vz_row @ strike.v_plus) <= 0.0:
             break  # struck on the way down, or the strike stopped the rise: the landing
-        scuffs += 1
-        if scuffs > MAX_SCUFFS:
+        scuff_times.append(end.t)
+        if len(scuff_times) > MAX_SCUFFS:
             # The toe keeps pressing into the ground with the COM rising: a contact this model
             # has no stance mode for (it stands on the heel only). Where and how it lands is
             # unknown, and said so.
-            return _unresolved_landing(traj, link, end.t, scuffs), traj.residual_max
+            return _unresolved_landing(traj, link, end.t, tuple(scuff_times)), traj.residual_max
         a, f = dyn.solve(q, strike.v_plus, airborne)
         start = StepRecord(end.t, q, strike.v_plus, a, f, airborne)
     flight_t = traj.t
@@ -327,7 +329,7 @@ def _flight_and_landing(
         tip_margin_j=margin,
         flight_com=flight_com,
         flight_t=flight_t,
-        scuffs=scuffs,
+        scuff_times_s=tuple(scuff_times),
     )
     return state, traj.residual_max
 

@@ -81,8 +81,8 @@ class LandingState:
     ``landing_x_m``: where the first foot point touched (m, ground frame); ``contact``:
     ``heel`` (H) or ``toe``; ``impact_*``: impulses (N·s); ``upright``: the robot settles on its
     foot (``False``: it tips over and needs self-righting); ``tip_margin_j``: energy (J) left
-    over the tipping barrier (> 0 tips over); ``scuffs``: foot strikes on the way up that left
-    the COM rising (the flight went on through them); ``contact`` ``unresolved``: the toe kept
+    over the tipping barrier (> 0 tips over); ``scuff_times_s``: when the foot struck on the way
+    up and left the COM rising (the flight went on through them; ``scuffs`` counts them); ``contact`` ``unresolved``: the toe kept
     pressing into the ground, and every landing figure is NaN.
     """
 
@@ -96,7 +96,12 @@ class LandingState:
     tip_margin_j: float
     flight_com: FloatArray
     flight_t: FloatArray
-    scuffs: int = 0
+    scuff_times_s: tuple[float, ...] = ()
+
+    @property
+    def scuffs(self) -> int:
+        """How many foot strikes on the way up the flight went on through."""
+        return len(self.scuff_times_s)
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ hops:
       tangential_force_peak_time: {lower: 0.65, tolerance: 0.05, hard_lower: 0.6, source: "Fig. 5: the driving force peaks late in the takeoff (read: after 60 % of the stance; soft 65 %)"}
       liftoff_tilt_deg: {lower: 1.0, tolerance: 0.5, hard_lower: 0.6, source: "§4.2, §5, Figs. 4, 6, 10: the foot 'experiences obvious sliding and tilting near the end of takeoff' and 'tilts up when the prototype is about to leave the ground' (read: at least 1 deg; hard: 0.6 deg, a foot clearly tilted)"}
       landing_x_m: {lower: 0.8, tolerance: 0.1, hard_lower: 0.7, source: "abstract, §5, Fig. 10: the prototype jumps about 1 m, so its foot first touches down a hop away (not right after liftoff)"}
+      scuffs: {upper: 0, tolerance: 1, hard_upper: 0, source: "abstract, §5, Fig. 10: a clean hop, the foot does not strike the ground again on the way up (the model's legs swing freely after liftoff; such a strike is a scuff, LandingState.scuffs)"}
   - name: Fig. 8 threshold, slide within 4 mm at mu_s 1.0
     charge: 1.0
     gravity: 9.81
