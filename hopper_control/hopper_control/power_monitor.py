@@ -88,6 +88,8 @@ class PowerMonitorNode(Node):
         self._state_file = os.path.expanduser(config.state_file)
         self._state_period_s = config.state_period_s
         self._saved_at_s = -math.inf
+        # What the diagnostics say of the harvest total (restored, not restored and why, a write
+        # that failed); a str is replaced whole, so the writer thread may set it.
         self._restored = "not kept" if not self._state_file else "new"
         if self._state_file:
             self._restore()
@@ -104,7 +106,13 @@ class PowerMonitorNode(Node):
         try:
             record = load_record(self._state_file)
         except ConfigError as e:
-            self._restored = f"not restored ({e}); counting from 0"
+            # Kept aside, not overwritten by the next write: someone may want to read it.
+            aside = f"{self._state_file}.unreadable"
+            try:
+                os.replace(self._state_file, aside)
+            except OSError:
+                aside = "left in place"
+            self._restored = f"not restored ({e}; kept as {aside}); counting from 0"
             self.get_logger().error(f"harvest total {self._restored}")
             return
         if record is not None:
@@ -130,7 +138,13 @@ class PowerMonitorNode(Node):
             return
         self._saved_at_s = now_s
         path = self._state_file
-        self._writer.submit("power state write", lambda: save_record(path, record))
+        self._writer.submit(
+            "power state write", lambda: save_record(path, record), failed=self._write_failed
+        )
+
+    def _write_failed(self, text: str) -> None:
+        """(writer thread) Said in the diagnostics as well as the log; the next period retries."""
+        self._restored = text
 
     def _on_board_state(self, msg: BoardState) -> None:
         try:

@@ -227,3 +227,5 @@ def test_an_unreadable_state_file_is_said_and_the_total_counts_from_zero(
         values["harvest_total"].startswith("not restored")
         and "counting from 0" in (values["harvest_total"])
     )
+    # The unreadable file is kept aside for whoever wants to read it, not overwritten.
+    assert (tmp_path / "power_state.json.unreadable").read_text().endswith("NaN}")
