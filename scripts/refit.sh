@@ -6,14 +6,19 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 PARAMS="$ROOT/src/hopper_core/hopper_core/params"
+set +u  # colcon's setup scripts read unset variables
 # shellcheck disable=SC1091
 source "$ROOT/env.sh"
+set -u
 OUT="$(mktemp -d)"
 cd "$PARAMS"
 # The shipped file's header names these (tests/core/test_fit.py holds them equal).
 ARGS="--observations observations/paper.yaml --params fit_start.yaml --seed 0 --generations 30 --popsize 8"
 # shellcheck disable=SC2086
-hopper-model fit $ARGS --out "$OUT/hopper.yaml" --residuals "$OUT/residuals.md"
+# Exit 1 means a soft target is not met (the paper's slide at mu_s 1.1 is not: docs/dynamics.md);
+# the file is written all the same and is what is compared. Only a missing file is an error.
+hopper-model fit $ARGS --out "$OUT/hopper.yaml" --residuals "$OUT/residuals.md" || true
+test -s "$OUT/hopper.yaml"
 if cmp "$OUT/hopper.yaml" "$PARAMS/hopper.yaml"; then
   echo "refit: the fit regenerates the shipped hopper.yaml exactly ($OUT)"
 else
