@@ -187,3 +187,26 @@ def test_one_failed_slow_poll_is_a_failed_cycle_not_offline() -> None:
     b.bus.faults.silent_ids.clear()
     b.cycles(1)
     assert b.driver._servos[RIGHTING].poll_failures == 0
+
+
+def test_a_reader_woken_late_takes_the_answer_that_came_in_time() -> None:
+    # A loaded host: the driver's thread sleeps through its deadline and wakes with the answer
+    # (which arrived in time) waiting in the OS buffer. That is an answer, not a timeout.
+    b = Bench(BusFaults())
+    b.driver.open()
+    transport = b.transport
+    real_read = transport.read
+    overslept = []
+
+    def late_read(max_bytes: int, timeout_s: float) -> bytes:
+        if timeout_s > 0.0 and not overslept:
+            overslept.append(timeout_s)
+            b.clock.advance(timeout_s + 0.030)  # 30 ms past the deadline, nothing read yet
+            return b""
+        return real_read(max_bytes, timeout_s)
+
+    transport.read = late_read  # type: ignore[method-assign]
+    timeouts = b.driver.counters.timeouts
+    data, _ = b.driver.read(2, 36, 6)
+    assert overslept and data == bytes(b.bus.servo(2).table[36:42])
+    assert b.driver.counters.timeouts == timeouts and b.driver.counters.retries == 0

@@ -480,9 +480,15 @@ class ServoBusDriver:
         self._parser.max_length = n_params + 2
         bad_before = self._parser.checksum_errors
         self._heard = False
+        drained = False
         while True:
             remaining = deadline - self._clock.monotonic()
-            if remaining <= 0.0:
+            if remaining <= 0.0 and not drained:
+                # Once more without waiting: a reader woken late (a loaded host) finds an
+                # answer that came in time waiting in the OS buffer; it is not a timeout.
+                drained = True
+                remaining = 0.0
+            elif remaining <= 0.0:
                 for pkt in self._parser.flush():
                     if pkt.id == servo_id and len(pkt.params) == n_params:
                         return pkt
