@@ -150,3 +150,35 @@ def test_every_interface_field_is_documented() -> None:
             if "#" not in line and not block_has_comment:
                 undocumented.append(f"{path.name}:{i + 1}: {stripped}")
     assert not undocumented, "\n".join(undocumented)
+
+
+STACK_NODE = ROOT / "src/hopper_ros/hopper_ros/node.py"
+
+
+@pytest.mark.parametrize("pkg", PYTHON_PACKAGES)
+def test_every_node_class_derives_from_the_stack_node(pkg: str) -> None:
+    """A node class derives from hopper_ros.node's Node or LifecycleNode, never rclpy's
+    directly (they leave out the publishers' default QoS event handlers: hopper_ros/node.py)."""
+    offenders = []
+    for path in sorted((ROOT / pkg).rglob("*.py")):
+        if "test" in path.parts or path.name == "setup.py" or path == STACK_NODE:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for stmt in ast.walk(tree):
+            if isinstance(stmt, ast.ImportFrom) and stmt.module in (
+                "rclpy.node",
+                "rclpy.lifecycle",
+            ):
+                names = {a.name for a in stmt.names}
+                if names & {"Node", "LifecycleNode"}:
+                    # Only as a type (the helpers that take any node): no class derives from it.
+                    bases = {
+                        b.id
+                        for c in ast.walk(tree)
+                        if isinstance(c, ast.ClassDef)
+                        for b in c.bases
+                        if isinstance(b, ast.Name)
+                    }
+                    if bases & names:
+                        offenders.append(f"{path.relative_to(ROOT)}: {sorted(bases & names)}")
+    assert not offenders, offenders

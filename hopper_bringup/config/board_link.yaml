@@ -4,7 +4,7 @@
     port: /dev/serial/by-id/usb-hopper-multiflex2   # the board's USB serial, by id
     baud: 115200                 # bps
     step_rate_hz: 100.0          # Hz, link service (receive, heartbeats, retransmissions)
-    publish_rate_hz: 20.0        # Hz, board/state
+    publish_rate_hz: 10.0        # Hz, board/state; a switch, output or link change also at once
     heartbeat_period_s: 0.1      # s
     hello_period_s: 0.2          # s
     link_timeout_s: 0.3          # s without a frame from the board -> link down

@@ -4,8 +4,8 @@
 # (hopper_core/robot/servos.yaml), which every node reads.
 /**/monitor:
   ros__parameters:
-    servo_rate_hz: 50.0
-    board_rate_hz: 20.0
+    servo_rate_hz: 10.0            # Hz, the least rate each stream keeps (tests/nodes/test_parameter_files.py
+    board_rate_hz: 10.0            # checks it against every profile's publishers): WARN below half
     stale_after_s: 0.5             # s on the steady clock (a dead sim's /clock cannot hide it)
     diagnostics_period_s: 1.0      # s, steady clock
     error_after_samples: 10        # implausible messages in a row = ERROR

@@ -15,13 +15,13 @@ from typing import Any
 
 import foxglove
 from foxglove import Channel, Schema
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from hopper_bringup.recorder import message_definition
 from hopper_core.config import check, param
 from hopper_core.errors import ConfigError
 from hopper_ros.msgconv import message_class
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 

@@ -20,12 +20,12 @@ from typing import Any
 
 from rclpy.action import ActionClient
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from hopper_core.config import check, param
 from hopper_core.errors import ConfigError
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import ErrorCode, HopperState, TakeoffReport
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 

@@ -33,7 +33,6 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import BatteryState
 
@@ -45,6 +44,7 @@ from hopper_msgs.msg import HopperState, SolarState
 from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight, Steer
 from hopper_ros.convert_nav import quaternion_yaw
 from hopper_ros.msgconv import to_data
+from hopper_ros.node import Node
 
 EXIT_USAGE = 64
 EXIT_UNAVAILABLE = 69

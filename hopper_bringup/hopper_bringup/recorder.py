@@ -36,11 +36,11 @@ from mcap.records import Channel, Chunk, Header, Message, Schema
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from hopper_core.config import check, param
 from hopper_core.errors import ConfigError
 from hopper_ros.msgconv import message_class
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 

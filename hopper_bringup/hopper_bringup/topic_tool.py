@@ -16,9 +16,9 @@ from typing import Any
 import rclpy
 import yaml
 from rclpy.executors import ExternalShutdownException
-from rclpy.node import Node
 
 from hopper_ros.msgconv import fill, message_class, to_data
+from hopper_ros.node import Node
 
 
 class TopicToolNode(Node):

@@ -1,7 +1,9 @@
 """board_link: the MultiFLEX2-AVR over hopper-link as a lifecycle node (thin adapter).
 
-Publishes ``board/state`` (hopper_msgs/BoardState) at ``publish_rate_hz`` and ``diagnostics``
-at 1 Hz and at once when the level changes; service ``board/set_outputs`` sets digital outputs
+Publishes ``board/state`` (hopper_msgs/BoardState) at ``publish_rate_hz`` and, at the link step
+after it, whenever the digital inputs or outputs or the link's state change (a pawl switch or a
+nut end stop goes out at once, not at the next period, so the period can be slow: the analog
+channels it carries change slowly); ``diagnostics`` at 1 Hz and at once when the level changes; service ``board/set_outputs`` sets digital outputs
 and answers with the outputs the board acknowledged. The port is opened in on_configure and
 closed in on_cleanup/on_shutdown; the core driver reconnects with backoff while active.
 
@@ -28,6 +30,7 @@ from hopper_core.config import param
 from hopper_core.drivers.board_link import BoardLinkDriver, LinkSettings, LinkState
 from hopper_core.drivers.worker import HardwareWorker
 from hopper_core.errors import CommandError, HopperError
+from hopper_core.robot import BoardReading
 from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import BoardState, ErrorCode
 from hopper_msgs.srv import SetBoardOutputs
@@ -44,8 +47,20 @@ class BoardLinkNodeConfig(HardwareNodeConfig):
     """The node's own parameters; the link's come from LinkSettings (declared from its fields)."""
 
     step_rate_hz: float = param(100.0, "Hz", "link service rate", 10.0, 1000.0)
-    publish_rate_hz: float = param(20.0, "Hz", "board/state rate", 0.1, 200.0)
+    publish_rate_hz: float = param(
+        10.0,
+        "Hz",
+        "board/state rate; a change of the digital inputs, outputs or link state is published "
+        "at the link step after it as well",
+        0.1,
+        200.0,
+    )
     frame_id: str = param("board", "", "header.frame_id of board/state")
+
+
+def _switches(r: BoardReading) -> tuple[int, int, bool]:
+    """What board/state must carry at once when it changes."""
+    return r.digital_inputs, r.digital_outputs, r.link_up
 
 
 class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
@@ -56,6 +71,8 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
     def __init__(self, **kwargs: Any) -> None:
         # seq of a SET_OUTPUTS -> the future its service call waits on (worker thread only)
         self._awaiting_ack: dict[int, concurrent.futures.Future[int]] = {}
+        # (digital inputs, digital outputs, link up) last published (worker thread only)
+        self._published: tuple[int, int, bool] | None = None
         self._state_pub: Any = None
         super().__init__("board_link", BoardLinkNodeConfig, **kwargs)
         declare_config_parameters(self, LinkSettings)
@@ -97,6 +114,7 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
             fut.cancel()
         self._awaiting_ack = {}
         self._state_pub = None
+        self._published = None
 
     # ----- worker thread ----------------------------------------------------------------------
     def _health(self, d: BoardLinkDriver) -> tuple[int, str]:
@@ -122,6 +140,8 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
                 fut.set_result(int(outputs or 0))
         if self._active and self._health(driver)[0] != self._last_level:
             self._publish_diagnostics(driver)
+        if self._published != _switches(driver.reading()):
+            self._publish_state(driver)
 
     def _submit_outputs(
         self, driver: BoardLinkDriver, mask: int, values: int
@@ -135,6 +155,7 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
         if pub is None or not self._active:
             return
         r = driver.reading()
+        self._published = _switches(r)
         c = driver.counters
         msg = board_state(r, self.get_clock().now().to_msg(), self.node_config.frame_id)
         msg.frames_received = c.frames_received & 0xFFFFFFFF

@@ -31,7 +31,6 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from hopper_core.config import check, param, param_fields
@@ -85,6 +84,7 @@ from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight,
 from hopper_ros.convert import board_reading, servo_command, servo_reading, takeoff_report
 from hopper_ros.convert_nav import ODOM_FRAME, odometry_msg, pose_stamped
 from hopper_ros.durable import BackgroundWriter
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 

@@ -17,7 +17,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
 
 from hopper_core.config import check, param
 from hopper_core.errors import HopperError
@@ -26,6 +25,7 @@ from hopper_core.robot import load_servo_table
 from hopper_core.robot.plausibility import Verdict, check_board, check_servo_readings
 from hopper_msgs.msg import BoardState, ServoStates
 from hopper_ros.convert import board_reading, servo_reading
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
@@ -34,8 +34,20 @@ from hopper_ros.runner import run
 class MonitorConfig:
     """The monitor's parameters."""
 
-    servo_rate_hz: float = param(50.0, "Hz", "expected rate of servo/states", 0.1, 1000.0)
-    board_rate_hz: float = param(20.0, "Hz", "expected rate of board/state", 0.1, 1000.0)
+    servo_rate_hz: float = param(
+        10.0,
+        "Hz",
+        "least rate servo/states keeps (the servo driver's rest rate); WARN below half of it",
+        0.1,
+        1000.0,
+    )
+    board_rate_hz: float = param(
+        10.0,
+        "Hz",
+        "least rate board/state keeps (the board link's publish rate); WARN below half of it",
+        0.1,
+        1000.0,
+    )
     stale_after_s: float = param(
         0.5,
         "s",

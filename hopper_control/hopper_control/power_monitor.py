@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.node import Node
 from sensor_msgs.msg import BatteryState
 
 from hopper_core.config import check, param
@@ -43,6 +42,7 @@ from hopper_core.power.spring import SpringEnergyCurve
 from hopper_msgs.msg import BoardState, EnergyBudget, SolarState
 from hopper_ros.convert import board_reading
 from hopper_ros.durable import BackgroundWriter
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 

@@ -32,7 +32,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.node import Node
 from rich.console import Console, Group
 from rich.live import Live
 from rich.panel import Panel
@@ -45,6 +44,7 @@ from hopper_core.teleop import TeleopOutput, TeleopState
 from hopper_core.teleop.keys import HELP
 from hopper_core.teleop.view import BAD, WARN, HopPrediction, RobotView, screen_rows
 from hopper_msgs.msg import HopperState, SolarState, TakeoffReport, TeleopCommand
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 
 

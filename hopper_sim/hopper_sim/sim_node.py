@@ -49,7 +49,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from hopper_core.config import check, param
@@ -61,6 +60,7 @@ from hopper_core.world import HopperWorld, JumpRequest, StandInServos, WorldPara
 from hopper_core.world.ahead import TakeoffAhead
 from hopper_msgs.msg import BoardState, HopperState, ServoCommands, ServoStates, TakeoffReport
 from hopper_ros.convert import board_state, servo_state, setpoint, takeoff_report, time_msg
+from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 

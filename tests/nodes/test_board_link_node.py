@@ -206,3 +206,35 @@ def test_lifecycle_cycle_reconnects(rig: Any) -> None:
     node.trigger_activate()
     n = len(probe.states)
     assert spin_until(executor, lambda: len(probe.states) > n + 3 and probe.states[-1].link_up, 3.0)
+
+
+def test_a_switch_change_is_published_at_once_not_at_the_next_period(
+    ros_context: Any, executor: Any, emulator: PtyServer
+) -> None:
+    """With board/state's period at 10 s, the link coming up and each change of the inputs
+    still reach a subscriber within a wait shorter than the period, one after the other: the
+    link step publishes them (a pawl switch or an end stop must not wait for the period)."""
+    node = BoardLinkNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("port", value=emulator.path),
+            Parameter("publish_rate_hz", value=0.1),
+        ],
+    )
+    states: list[BoardState] = []
+    probe = Node("board_probe", context=ros_context)
+    probe.create_subscription(BoardState, "board/state", states.append, 50)
+    executor.add_node(node)
+    executor.add_node(probe)
+    try:
+        assert spin_until(executor, lambda: any(m.link_up for m in states), 8.0)
+        for bits in (DigitalInput.PAWL_ENGAGED, DigitalInput.NUT_RETRACTED, DigitalInput(0)):
+            with emulator.locked() as board:
+                board.digital_inputs = bits
+            assert spin_until(
+                executor, lambda bits=bits: states[-1].digital_inputs == int(bits), 8.0
+            ), f"inputs {int(bits):#x} not published; last {states[-1].digital_inputs:#x}"
+    finally:
+        node.release()
+        node.destroy_node()
+        probe.destroy_node()

@@ -6,6 +6,7 @@ declares: this test is the only thing standing between a typo and a robot runnin
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -19,11 +20,13 @@ from hopper_bringup.profile import (
     WILDCARD,
     flatten_parameters,
     load_parameter_file,
+    load_profile,
     node_name_of,
 )
 from hopper_ros.parameters import declared_from
 
 CONFIG = Path(__file__).resolve().parents[2] / "hopper_bringup" / "config"
+PROFILES = CONFIG.parent / "profiles"
 # Keys a node does not declare but rclpy does for every node.
 BUILTIN = {"use_sim_time", "start_type_description_service"}
 # Construction must not touch hardware: lifecycle nodes are built unconfigured.
@@ -114,3 +117,56 @@ def test_every_parameter_is_declared_from_a_config_field(
             assert not result.successful and result.reason, (name, result)
     finally:
         node.destroy_node()
+
+
+def _setting(profile: Any, node: str, config: Any, name: str) -> float:
+    """A node's parameter in a profile: its files and overrides, else the config's default."""
+    overrides = dict(profile.parameters)
+    value = overrides.get(f"{node}.{name}", profile.parameters_for(node).get(name))
+    if value is None:
+        value = {f.name: f.default for f in dataclasses.fields(config)}[name]
+    return float(value)
+
+
+def _profiles_with_a_monitor() -> list[str]:
+    names = sorted(p.stem for p in PROFILES.glob("*.yaml"))
+    return [n for n in names if any(s.name == "monitor" for s in load_profile(n).nodes)]
+
+
+def test_every_profile_runs_a_monitor() -> None:
+    assert _profiles_with_a_monitor() == sorted(p.stem for p in PROFILES.glob("*.yaml"))
+
+
+@pytest.mark.parametrize("name", _profiles_with_a_monitor())
+def test_the_monitor_expects_no_more_than_each_publisher_keeps(name: str) -> None:
+    """The monitor warns below half the rate it expects: the expectation is the least rate the
+    profile's publisher of each stream keeps (a driver at rest polls slower), or a robot at rest
+    would be reported slow all day."""
+    from hopper_control.board_link import BoardLinkNodeConfig
+    from hopper_control.monitor import MonitorConfig
+    from hopper_control.servo_driver import ServoDriverNodeConfig
+    from hopper_sim.sim_node import SimNodeConfig
+
+    profile = load_profile(name)
+    nodes = {n.name for n in profile.nodes}
+    floors: dict[str, list[float]] = {"servo_rate_hz": [], "board_rate_hz": []}
+    if "servo_driver" in nodes:
+        floors["servo_rate_hz"].append(
+            min(
+                _setting(profile, "servo_driver", ServoDriverNodeConfig, "rest_rate_hz"),
+                _setting(profile, "servo_driver", ServoDriverNodeConfig, "poll_rate_hz"),
+            )
+        )
+    if "board_link" in nodes:
+        floors["board_rate_hz"].append(
+            _setting(profile, "board_link", BoardLinkNodeConfig, "publish_rate_hz")
+        )
+    if "sim_node" in nodes:
+        for key, rates in floors.items():
+            rates.append(_setting(profile, "sim_node", SimNodeConfig, key))
+    for key, rates in floors.items():
+        assert rates, f"profile {name}: nothing publishes the stream of monitor.{key}"
+        expected = _setting(profile, "monitor", MonitorConfig, key)
+        assert expected <= min(rates), (
+            f"profile {name}: monitor.{key} = {expected} Hz, but its publisher keeps {min(rates)}"
+        )

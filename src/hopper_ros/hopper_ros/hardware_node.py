@@ -18,7 +18,7 @@ from typing import Any, Generic, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.lifecycle import LifecyclePublisher, Node, State, TransitionCallbackReturn
+from rclpy.lifecycle import LifecyclePublisher, State, TransitionCallbackReturn
 from rclpy.service import Service
 from rclpy.subscription import Subscription
 from rclpy.task import Future
@@ -27,6 +27,7 @@ from hopper_core.cli.realtime import SystemClock
 from hopper_core.config import check, param
 from hopper_core.drivers.worker import HardwareWorker
 from hopper_core.errors import DeviceTimeoutError, HopperError
+from hopper_ros.node import LifecycleNode
 from hopper_ros.parameters import declare_config
 
 D = TypeVar("D")
@@ -47,7 +48,7 @@ class HardwareNodeConfig:
 K = TypeVar("K", bound=HardwareNodeConfig)
 
 
-class HardwareNode(Node, Generic[D, K]):
+class HardwareNode(LifecycleNode, Generic[D, K]):
     """A lifecycle node that owns one device through a core driver on a worker thread.
 
     Subclasses implement :meth:`build` (driver and worker from the parameters; raise a

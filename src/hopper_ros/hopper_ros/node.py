@@ -1,0 +1,77 @@
+"""The node classes every node of the stack derives from: rclpy's, minus a per-wake cost.
+
+rclpy gives each publisher two default QoS event handlers (an incompatible QoS, an
+incompatible type), each a waitable that the SingleThreadedExecutor adds to its wait set, and
+tests, at every wake. They only log a warning, and the same mismatch is warned of at the other
+end: every subscription (ours keep rclpy's default handlers; an rclcpp or rclpy tool of a third
+party has them by default too) says "offering incompatible QoS. No messages will be received
+from it" when it meets such a publisher. So the stack's publishers are made without them, and
+the warning is kept once per mismatch, on the side that misses the data.
+
+Measured with the onboard nodes composed (benchmarks/bench_footprint.py): 33 of the 47
+waitables were these handlers; without them a wake of the SingleThreadedExecutor cost about a
+third less CPU. A publisher that wants its own event callbacks still passes them.
+
+Use ``hopper_ros.node.Node`` and ``hopper_ros.node.LifecycleNode`` in place of rclpy's
+(tests/test_packaging.py checks that no node module imports rclpy's directly).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import rclpy.lifecycle
+import rclpy.node
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.lifecycle import LifecyclePublisher
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
+from rclpy.type_support import MsgT
+
+
+def publisher_events() -> PublisherEventCallbacks:
+    """Event callbacks of a stack publisher: none by default (see the module docstring)."""
+    return PublisherEventCallbacks(use_default_callbacks=False)
+
+
+class Node(rclpy.node.Node):
+    """rclpy's Node whose publishers have no default QoS event handlers."""
+
+    def create_publisher(  # type: ignore[override]
+        self,
+        msg_type: type[MsgT],
+        topic: str,
+        qos_profile: QoSProfile | int,
+        *,
+        event_callbacks: PublisherEventCallbacks | None = None,
+        **kwargs: Any,
+    ) -> Publisher[MsgT]:
+        return super().create_publisher(
+            msg_type,
+            topic,
+            qos_profile,
+            event_callbacks=publisher_events() if event_callbacks is None else event_callbacks,
+            **kwargs,
+        )
+
+
+class LifecycleNode(rclpy.lifecycle.LifecycleNode, Node):
+    """rclpy's LifecycleNode on :class:`Node`; its lifecycle publishers likewise."""
+
+    def create_lifecycle_publisher(  # type: ignore[override]
+        self,
+        msg_type: type[MsgT],
+        topic: str,
+        qos_profile: QoSProfile | int,
+        *,
+        event_callbacks: PublisherEventCallbacks | None = None,
+        **kwargs: Any,
+    ) -> LifecyclePublisher[MsgT]:
+        # rclpy's version calls rclpy.node.Node.create_publisher by name, past the override.
+        return super().create_lifecycle_publisher(
+            msg_type,
+            topic,
+            qos_profile,
+            event_callbacks=publisher_events() if event_callbacks is None else event_callbacks,
+            **kwargs,
+        )
