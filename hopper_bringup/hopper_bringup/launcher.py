@@ -52,6 +52,7 @@ from hopper_bringup.profile import (
     load_profile,
 )
 from hopper_ros.runner import (
+    COMPOSED_DEFAULT_EXECUTOR,
     DEFAULT_EXECUTOR,
     EXECUTOR_ENV,
     EXECUTORS,
@@ -415,9 +416,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument(
         "--executor",
         choices=EXECUTORS,
-        default=executor_name(),
+        default=None,
         help=f"executor of every node, composed or in processes (they inherit it as "
-        f"{EXECUTOR_ENV}; default: {DEFAULT_EXECUTOR})",
+        f"{EXECUTOR_ENV}; default: {EXECUTOR_ENV} if set, else {DEFAULT_EXECUTOR} in "
+        f"processes and {COMPOSED_DEFAULT_EXECUTOR} composed)",
     )
     parser.add_argument(
         "--no-mission",
@@ -432,7 +434,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         metavar="[NODE.]NAME:=VALUE",
         help="parameter override, e.g. -p sim_node.time_scale:=5.0",
     )
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.executor is None:
+        args.executor = executor_name(composed=args.compose)
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -206,6 +206,10 @@ class CycleNodeConfig:
 class CycleNode(Node):
     """See the module docstring."""
 
+    #: The hop action and the charge, discharge, self-right and steer services await the
+    #: controller's outcome for seconds (hopper_ros.node.Node.LONG_AWAITS).
+    LONG_AWAITS = True
+
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("cycle", **kwargs)
 

@@ -13,6 +13,7 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from hopper_ros import runner
+from hopper_ros.node import Node as StackNode
 
 
 def test_the_default_and_the_environment_choose_the_executor(
@@ -20,12 +21,13 @@ def test_the_default_and_the_environment_choose_the_executor(
 ) -> None:
     monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
     assert runner.executor_name() == runner.DEFAULT_EXECUTOR == "single"
+    assert runner.executor_name(composed=True) == runner.COMPOSED_DEFAULT_EXECUTOR == "mixed"
     monkeypatch.setenv(runner.EXECUTOR_ENV, "events")
-    assert runner.executor_name() == "events"
+    assert runner.executor_name() == runner.executor_name(composed=True) == "events"
 
 
 def test_an_unknown_executor_is_refused_with_the_known_ones() -> None:
-    with pytest.raises(ValueError, match="single, events, threads"):
+    with pytest.raises(ValueError, match="single, events, threads, mixed"):
         runner.make_executor("multi")
 
 
@@ -78,6 +80,45 @@ def test_threads_spins_each_node_on_a_thread_of_its_own(ros_context: Context) ->
             node.destroy_node()
 
 
+class _Awaiting(StackNode):
+    LONG_AWAITS = True
+
+
+def test_mixed_keeps_a_node_that_awaits_long_on_the_single_threaded_executor(
+    ros_context: Context,
+) -> None:
+    """``mixed``: the cycle (LONG_AWAITS) on a SingleThreadedExecutor, every other node on the
+    EventsExecutor (it spins flat out while a coroutine awaits); composed, on two threads."""
+    awaiting = _Awaiting("mixed_probe_awaiting", context=ros_context)
+    plain = StackNode("mixed_probe_plain", context=ros_context)
+    assert runner.executor_for("mixed", awaiting) == "single"
+    assert runner.executor_for("mixed", plain) == "events"
+    assert runner.executor_for("events", awaiting) == "events"  # only mixed looks at the class
+    executor = runner.make_executor("mixed", ros_context)
+    seen: dict[str, str] = {}
+    for node in (awaiting, plain):
+        name = node.get_name()
+        node.create_subscription(
+            Header,
+            "probe/mixed",
+            lambda _m, name=name: seen.setdefault(name, threading.current_thread().name),
+            10,
+        )
+        executor.add_node(node)
+    pub = plain.create_publisher(Header, "probe/mixed", 10)
+    try:
+        for _ in range(400):
+            pub.publish(Header())
+            executor.spin_once(timeout_sec=0.05)
+            if len(seen) == 2:
+                break
+        assert seen == {awaiting.get_name(): "single", plain.get_name(): "events"}
+    finally:
+        assert executor.shutdown(timeout_sec=1.0)
+        awaiting.destroy_node()
+        plain.destroy_node()
+
+
 def test_a_shutdown_before_the_executor_exists_is_a_clean_stop() -> None:
     """SIGTERM between a node's construction and its executor's (seen in CI: the mission's
     'interrupted' line lost to an RCLError from the executor's guard condition)."""
@@ -100,3 +141,16 @@ def test_a_signal_while_the_node_is_built_exits_1_with_one_line(
         runner.run(factory, args=["probe", "--ros-args", "-p", "x:=1"])
     assert stopped.value.code == 1
     assert "stopped while starting" in capsys.readouterr().err
+
+
+def test_the_launcher_composes_on_mixed_and_runs_processes_on_single(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from hopper_bringup.launcher import parse_args
+
+    monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
+    assert parse_args(["--compose"]).executor == "mixed"
+    assert parse_args([]).executor == "single"
+    assert parse_args(["--compose", "--executor", "single"]).executor == "single"
+    monkeypatch.setenv(runner.EXECUTOR_ENV, "threads")
+    assert parse_args(["--compose"]).executor == parse_args([]).executor == "threads"

@@ -18,7 +18,7 @@ Use ``hopper_ros.node.Node`` and ``hopper_ros.node.LifecycleNode`` in place of r
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import rclpy.lifecycle
 import rclpy.node
@@ -36,6 +36,13 @@ def publisher_events() -> PublisherEventCallbacks:
 
 class Node(rclpy.node.Node):
     """rclpy's Node whose publishers have no default QoS event handlers."""
+
+    #: True for a node whose coroutines (services, actions) await for long: seconds, a whole
+    #: hop. The EventsExecutor of this rclpy runs flat out while a coroutine awaits a future,
+    #: so the ``mixed`` executor keeps such a node on a SingleThreadedExecutor
+    #: (hopper_ros.runner). A hardware node's services await the worker for at most
+    #: ``service_timeout_s`` (1 s), an operator's rare call: not long.
+    LONG_AWAITS: ClassVar[bool] = False
 
     def create_publisher(  # type: ignore[override]
         self,

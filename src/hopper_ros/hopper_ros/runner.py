@@ -33,44 +33,66 @@ except ImportError:  # pragma: no cover
 #: ``threads`` gives each node a SingleThreadedExecutor of its own on a thread of its own (for a
 #: composed stack: each wait set holds one node's entities and wakes for that node's events
 #: only, instead of every node's entities on every node's wake).
-EXECUTORS = ("single", "events", "threads")
+#: ``mixed`` spins each node on the EventsExecutor, except a node whose coroutines await for
+#: long (:attr:`hopper_ros.node.Node.LONG_AWAITS`: the cycle), which keeps a
+#: SingleThreadedExecutor; composed, the two executors spin on two threads.
+EXECUTORS = ("single", "events", "threads", "mixed")
 #: The executor every node spins on unless ``HOPPER_EXECUTOR`` (or the launcher's --executor)
 #: says otherwise. Not ``events``: it costs half the CPU of ``single`` at idle and answers a
 #: teleop command sooner, but in this rclpy release it spins flat out while a coroutine awaits
 #: a future (the cycle at 95 % of a core through a hop action, measured; the same family as
 #: ros2/rclpy#1405), and the cycle's actions and services are coroutines. docs/supervision.md.
 DEFAULT_EXECUTOR = "single"
+#: The default of a composed stack (the launcher's --compose): ``mixed``, the cycle alone on a
+#: SingleThreadedExecutor. The composed onboard stack at 8.9 % of a core against 12.3 % on
+#: ``single`` (benchmarks/bench_footprint.py, same run; docs/supervision.md, Executors).
+COMPOSED_DEFAULT_EXECUTOR = "mixed"
 EXECUTOR_ENV = "HOPPER_EXECUTOR"
 
 
-def executor_name() -> str:
-    """The executor asked for in the environment (``HOPPER_EXECUTOR``), else the default."""
-    return os.environ.get(EXECUTOR_ENV, "") or DEFAULT_EXECUTOR
+def executor_for(name: str, node: Node) -> str:
+    """The executor ``name`` means for one node: ``mixed`` resolved by the node's class."""
+    if name != "mixed":
+        return name
+    return "single" if getattr(node, "LONG_AWAITS", False) else "events"
 
 
-class PerNodeExecutors:
-    """One SingleThreadedExecutor per node, each spun on its own thread (``threads``).
+def executor_name(composed: bool = False) -> str:
+    """The executor asked for in the environment (``HOPPER_EXECUTOR``), else the default (of a
+    composed stack if ``composed``)."""
+    default = COMPOSED_DEFAULT_EXECUTOR if composed else DEFAULT_EXECUTOR
+    return os.environ.get(EXECUTOR_ENV, "") or default
+
+
+class ExecutorThreads:
+    """Executors each spun on a thread of its own, the nodes shared out by ``group(node)``
+    (a key and the executor's name): ``threads`` (one SingleThreadedExecutor per node) and a
+    composed ``mixed`` (a SingleThreadedExecutor and an EventsExecutor).
 
     Used as an executor is by the runners: ``add_node``, ``spin_once`` (on the caller's thread
     it only starts the threads once and then waits ``timeout_sec``: the nodes' callbacks run on
-    their threads) and ``shutdown``. An error out of rclpy on a node's thread is handled as
+    their threads) and ``shutdown``. An error out of rclpy on an executor's thread is handled as
     :func:`spin_node` does: logged and spun on, raised to the caller's ``spin_once`` after ten
     in a row.
     """
 
-    def __init__(self, context: Context | None = None) -> None:
+    def __init__(
+        self, group: Callable[[Node], tuple[str, str]], context: Context | None = None
+    ) -> None:
+        self._group = group
         self._context = context
-        self._executors: list[tuple[Node, SingleThreadedExecutor]] = []
+        self._executors: dict[str, tuple[Node, Any]] = {}  # key -> (first node, executor)
         self._threads: list[threading.Thread] = []
         self._stop = threading.Event()
         self._error: BaseException | None = None
 
     def add_node(self, node: Node) -> None:
-        executor = SingleThreadedExecutor(context=self._context or node.context)
-        executor.add_node(node)
-        self._executors.append((node, executor))
+        key, name = self._group(node)
+        if key not in self._executors:
+            self._executors[key] = (node, make_executor(name, self._context or node.context))
+        self._executors[key][1].add_node(node)
 
-    def _spin(self, node: Node, executor: SingleThreadedExecutor) -> None:
+    def _spin(self, node: Node, executor: Any) -> None:
         consecutive = 0
         while not self._stop.is_set() and node.context.ok():
             try:
@@ -89,9 +111,9 @@ class PerNodeExecutors:
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if not self._threads:
-            for node, executor in self._executors:
+            for key, (node, executor) in self._executors.items():
                 thread = threading.Thread(
-                    target=self._spin, args=(node, executor), name=node.get_name(), daemon=True
+                    target=self._spin, args=(node, executor), name=key, daemon=True
                 )
                 thread.start()
                 self._threads.append(thread)
@@ -103,15 +125,22 @@ class PerNodeExecutors:
         self._stop.set()
         for thread in self._threads:
             thread.join(timeout=5.0)
-        for _node, executor in self._executors:
+        for _node, executor in self._executors.values():
             executor.shutdown(timeout_sec=timeout_sec)
         return all(not t.is_alive() for t in self._threads)
+
+
+def _by_kind(node: Node) -> tuple[str, str]:
+    kind = executor_for("mixed", node)
+    return kind, kind
 
 
 def make_executor(name: str, context: Context | None = None) -> Any:
     """An executor by name (see :data:`EXECUTORS`); ValueError names the known ones."""
     if name == "threads":
-        return PerNodeExecutors(context=context)
+        return ExecutorThreads(lambda node: (node.get_name(), "single"), context=context)
+    if name == "mixed":
+        return ExecutorThreads(_by_kind, context=context)
     if name == "events":
         from rclpy.experimental import EventsExecutor  # noqa: PLC0415 - loaded when chosen
 
@@ -131,7 +160,7 @@ def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
     if not node.context.ok():
         return  # a signal came between the node's construction and this call: a clean stop
     try:
-        executor = make_executor(executor_name(), node.context)
+        executor = make_executor(executor_for(executor_name(), node), node.context)
         executor.add_node(node)
     except (RCLError, RuntimeError):
         if not node.context.ok():
