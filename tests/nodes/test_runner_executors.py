@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import threading
+from typing import Any
 
 import pytest
 import rclpy
@@ -53,31 +54,38 @@ def test_each_executor_delivers_a_message(ros_context: Context, name: str) -> No
         node.destroy_node()
 
 
-def test_threads_spins_each_node_on_a_thread_of_its_own(ros_context: Context) -> None:
-    executor = runner.make_executor("threads", ros_context)
-    nodes = [Node(f"threads_probe_{i}", context=ros_context) for i in range(2)]
+def threads_serving(executor: Any, nodes: list[Node], topic: str) -> dict[str, str]:
+    """The name of the thread each node's callback ran on, after one message reached them all;
+    the executor is shut down and the nodes destroyed."""
     seen: dict[str, str] = {}
     for node in nodes:
         name = node.get_name()
         node.create_subscription(
             Header,
-            "probe/threads",
+            topic,
             lambda _m, name=name: seen.setdefault(name, threading.current_thread().name),
             10,
         )
         executor.add_node(node)
-    pub = nodes[0].create_publisher(Header, "probe/threads", 10)
+    pub = nodes[0].create_publisher(Header, topic, 10)
     try:
         for _ in range(400):
             pub.publish(Header())
             executor.spin_once(timeout_sec=0.05)
-            if len(seen) == 2:
+            if len(seen) == len(nodes):
                 break
-        assert seen == {n.get_name(): n.get_name() for n in nodes}
+        return seen
     finally:
         assert executor.shutdown(timeout_sec=1.0)
         for node in nodes:
             node.destroy_node()
+
+
+def test_threads_spins_each_node_on_a_thread_of_its_own(ros_context: Context) -> None:
+    executor = runner.make_executor("threads", ros_context)
+    nodes = [Node(f"threads_probe_{i}", context=ros_context) for i in range(2)]
+    names = [n.get_name() for n in nodes]
+    assert threads_serving(executor, nodes, "probe/threads") == {n: n for n in names}
 
 
 class _Awaiting(StackNode):
@@ -95,28 +103,10 @@ def test_mixed_keeps_a_node_that_awaits_long_on_the_single_threaded_executor(
     assert runner.executor_for("mixed", plain) == "events"
     assert runner.executor_for("events", awaiting) == "events"  # only mixed looks at the class
     executor = runner.make_executor("mixed", ros_context)
-    seen: dict[str, str] = {}
-    for node in (awaiting, plain):
-        name = node.get_name()
-        node.create_subscription(
-            Header,
-            "probe/mixed",
-            lambda _m, name=name: seen.setdefault(name, threading.current_thread().name),
-            10,
-        )
-        executor.add_node(node)
-    pub = plain.create_publisher(Header, "probe/mixed", 10)
-    try:
-        for _ in range(400):
-            pub.publish(Header())
-            executor.spin_once(timeout_sec=0.05)
-            if len(seen) == 2:
-                break
-        assert seen == {awaiting.get_name(): "single", plain.get_name(): "events"}
-    finally:
-        assert executor.shutdown(timeout_sec=1.0)
-        awaiting.destroy_node()
-        plain.destroy_node()
+    assert threads_serving(executor, [plain, awaiting], "probe/mixed") == {
+        "mixed_probe_awaiting": "single",
+        "mixed_probe_plain": "events",
+    }
 
 
 def test_a_shutdown_before_the_executor_exists_is_a_clean_stop() -> None:
