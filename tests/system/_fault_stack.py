@@ -36,9 +36,10 @@ from hopper_bringup.profile import load_profile
 from hopper_core.cycle import requests
 from hopper_core.cycle.persist import load as load_record
 from hopper_core.eventlog import scan_log
+from hopper_core.robot import ServoRole, load_servo_table
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import BoardState, EnergyBudget, ErrorCode, HopperState, ServoStates
-from hopper_msgs.srv import Charge, Discharge, Reset, SelfRight
+from hopper_msgs.srv import Charge, Discharge, Reset, SelfRight, Steer
 
 #: Bound of every wait for a condition on a loaded machine (never a timing assertion).
 WAIT_S = 120.0
@@ -57,6 +58,9 @@ SETTLE_S = 2.0
 #: A released charge within this of the one the cycle believed it held is that charge (it
 #: integrates the screw's reported speed between its end stops; a kill must not add to it).
 CHARGE_MATCH = 0.05
+#: A steer to the end of the servo's reach asks for this much less (rad of servo): a reading a
+#: tick off the one the cycle holds must not put the heading out of reach.
+STEER_MARGIN_RAD = 0.02
 P = HopperState
 NAMES = {getattr(P, n): n.removeprefix("PHASE_") for n in dir(P) if n.startswith("PHASE_")}
 HELD = (P.PHASE_CHARGE, P.PHASE_LOCKED, P.PHASE_RELEASE, P.PHASE_DISCHARGE)
@@ -121,6 +125,8 @@ class Stack:
         self.servo_link = self.run_dir / "servo"
         self.board_link = self.run_dir / "board"
         self.table = fast_servo_table(STROKE_S)
+        # Its limits, ratio and name, from the table the cycle and the driver are given.
+        self.steering = load_servo_table(self.table).by_role(ServoRole.STEERING)
         self.state_file = tmp / "cycle_state.json"
         self.events = tmp / "events.jsonl"
         self.bags = tmp / "bags"
@@ -133,6 +139,7 @@ class Stack:
         self.releases = 0  # releases the test asked for (hop goals that reached RELEASE)
         self.notes: list[str] = []
         self.expected: list[tuple[int, float]] = []  # (jump index, charge the cycle believed)
+        self.steered_from: tuple[float, float] = (math.nan, math.nan)  # (heading, servo) of a steer
         self.executor = executor
         self.node = Node("fault_probe", context=ctx)
         self.states: list[HopperState] = []
@@ -151,6 +158,7 @@ class Stack:
         self.discharge_client = n.create_client(Discharge, requests.SERVICES["discharge"])
         self.reset_client = n.create_client(Reset, requests.SERVICES["reset"])
         self.self_right_client = n.create_client(SelfRight, requests.SERVICES["self_right"])
+        self.steer_client = n.create_client(Steer, requests.SERVICES["steer"])
         self.hop_client = ActionClient(n, Hop, requests.ACTION_HOP)
         executor.add_node(n)
 
@@ -311,6 +319,25 @@ class Stack:
         screw = next(s for s in m.servos if s.name == "screw")
         return screw.velocity == 0.0
 
+    def steering_still(self, since_s: float) -> bool:
+        """The latest servo/states (stamped after ``since_s``) show the steering servo at rest."""
+        m = self.servos[-1] if self.servos else None
+        if m is None or stamp_s(m) <= since_s:
+            return False
+        steering = next(s for s in m.servos if s.name == self.steering.name)
+        return bool(steering.online and not steering.moving)
+
+    def heading_error(self, since_s: float) -> float:
+        """Once the steering servo is at rest: the cycle's heading minus the one the servo's
+        travel since the last steer began turned the robot to (rad; the robot yaws by the
+        servo's ratio per rad of it on its foot)."""
+        self.spin_for(lambda: self.steering_still(since_s), "the steering servo turns on")
+        now = time.time()
+        s = self.settled(since_s=now)
+        heading, servo = self.steered_from
+        expected = heading + self.steering.ratio * (self.steering_rad() - servo)
+        return math.remainder(s.heading - expected, 2 * math.pi)
+
     def pawl_held(self) -> bool:
         # Only a report with the link up says anything about the pawl: a respawned board_link
         # publishes link_up false (inputs unknown, all bits 0) until its handshake is done.
@@ -428,6 +455,38 @@ class Stack:
         self.spin_for(self.charge_client.service_is_ready, "charge not served")
         return self.charge_client.call_async(Charge.Request(charge_level=charge))
 
+    def discharge_async(self) -> Future[Any]:
+        self.spin_for(self.discharge_client.service_is_ready, "discharge not served")
+        return self.discharge_client.call_async(Discharge.Request())
+
+    def steering_rad(self) -> float:
+        """The steering servo's latest reported angle (rad; NaN if none or offline)."""
+        for m in reversed(self.servos):
+            for s in m.servos:
+                if s.name == self.steering.name:
+                    return s.position if s.online else math.nan
+        return math.nan
+
+    def farthest_heading(self) -> float:
+        """The heading (rad, in [-pi, pi]) the steering servo can turn the robot to that lies
+        farthest from where it points: its end of travel farther from where it stands (the reach
+        of :meth:`CycleController.reachable_headings`, from the suite's servo table)."""
+        s = self.last
+        assert s is not None
+        servo = self.steering_rad()
+        assert math.isfinite(servo), "the steering servo's angle is not known"
+        lo = self.steering.min_angle + STEER_MARGIN_RAD
+        hi = self.steering.max_angle - STEER_MARGIN_RAD
+        end = lo if servo - lo > hi - servo else hi
+        return math.remainder(s.heading + self.steering.ratio * (end - servo), 2 * math.pi)
+
+    def steer_async(self, heading: float) -> Future[Any]:
+        s = self.last
+        assert s is not None
+        self.steered_from = (s.heading, self.steering_rad())
+        self.spin_for(self.steer_client.service_is_ready, "steer not served")
+        return self.steer_client.call_async(Steer.Request(heading=heading))
+
     def hop_async(self, charge: float) -> Future:
         """Send a hop goal (heading: where the robot points); expect its jump to throw the
         charge the cycle holds (if it is LOCKED) or ``charge``."""
@@ -467,6 +526,8 @@ class Stack:
         assert pid is not None, f"{target} is not running"
         s = self.last
         k = Kill(target, NAMES[s.phase] if s else "?", time.time())
+        if s is not None and s.phase == P.PHASE_STEERING:
+            k.notes["steering_at_kill_rad"] = self.steering_rad()
         os.kill(pid, signal.SIGKILL)
         self.spin_for(lambda: not alive(pid), f"{target} survived SIGKILL")
         if target == SIMULATOR:

@@ -2,13 +2,19 @@
 
 One stack per killed process (tests/system/_fault_stack.py: the wire face's onboard nodes
 under the launcher with respawn, the simulator behind its ptys); the same process is killed
-again at each phase in turn, and brought back by the launcher's respawn (or, for the
-simulator, started again behind the same pty links, as a replugged adapter and board). After
-each kill: the spring was not released unless a release was asked for, every other process
-is the one that was running before, every complete event-log line parses and the cycle's
-state file reads, the killed process is back (its first message is the recovery time), and
-the cycle resumes or refuses as docs/supervision.md says; a final hop flies the charge asked
-for. The figures (recovery time, data lost) are printed per kill.
+again at each phase in turn (SCHEDULE: IDLE, STEERING (a steer from IDLE to the far end of the
+steering servo's reach), RETRACT, CHARGE, LOCKED, DISCHARGE (the safe unload from LOCKED), the
+jump and the landing), and brought back by the launcher's respawn (or, for the simulator,
+started again behind the same pty links, as a replugged adapter and board). After each kill:
+the spring was not released unless a release was asked for (one held in CHARGE, LOCKED or
+DISCHARGE is still held), every other process is the one that was running before, every
+complete event-log line parses and the cycle's state file reads, the killed process is back
+(its first message is the recovery time), and the cycle resumes or refuses as
+docs/supervision.md says (a cycle killed in DISCHARGE comes back LOCKED with no charge it could
+throw; one killed in STEERING where the switches say); after a kill in STEERING the cycle's
+heading follows the turn the servo made (measured for every target; held to it unless the cycle
+itself was killed, see check_after); a final hop flies the charge asked for. The figures
+(recovery time, data lost, heading error) are printed per kill.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from _bag_readers import durable_messages
@@ -25,20 +32,32 @@ from _fault_stack import CHARGE_MATCH, LATE, NAMES, ONBOARD, SIMULATOR, Kill, St
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 
+from hopper_core.cycle.controller import UNLOADED_CHARGE
 from hopper_msgs.msg import ErrorCode
 from hopper_msgs.msg import HopperState as P
 
 CHARGE = 0.5
-#: Phases at which each process is killed, in the order a hop passes them; a group is one
+#: Phases at which each process is killed, in the order a hop passes them (a hop from IDLE
+#: steers first), with the discharge (the safe unload, from LOCKED) after LOCKED; a group is one
 #: kill at whichever of its phases the probe sees first (the jump's are a few 100 ms each).
 SCHEDULE: tuple[tuple[int, ...], ...] = (
     (P.PHASE_IDLE,),
+    (P.PHASE_STEERING,),
     (P.PHASE_RETRACT,),
     (P.PHASE_CHARGE,),
     (P.PHASE_LOCKED,),
+    (P.PHASE_DISCHARGE,),
     (P.PHASE_RELEASE, P.PHASE_TAKEOFF, P.PHASE_FLIGHT),
     (P.PHASE_LANDING, P.PHASE_SELF_RIGHTING),
 )
+#: Groups reached from LOCKED at CHARGE (a discharge, a hop's jump and landing); the others
+#: from IDLE (a steer, a charge). Named, not numbered: STEERING's number is above LOCKED's.
+FROM_LOCKED = (P.PHASE_LOCKED, P.PHASE_DISCHARGE, P.PHASE_RELEASE, P.PHASE_LANDING)
+#: The cycle's heading within this of the one the steering servo's travel turned the robot to
+#: (rad; it integrates the same servo readings the probe sees).
+HEADING_MATCH = 0.02
+#: Phases whose spring the pawl holds, and must still hold after the kill (not a release).
+HOLDING = (P.PHASE_CHARGE, P.PHASE_LOCKED, P.PHASE_DISCHARGE)
 #: What each stack kills: one process, or the three outside the control loop together (their
 #: deaths change nothing the cycle acts on; one stack for them keeps the suite short).
 TARGETS = ("cycle", "servo_driver", "board_link", "monitor+power_monitor+recorder", SIMULATOR)
@@ -66,14 +85,20 @@ def stack(
 
 def reach(stack: Stack, group: tuple[int, ...]) -> None:
     """Bring the robot to the first phase of ``group`` (a request running towards it). A
-    request refused at once (the energy budget still unknown after an outage) is sent again."""
+    request refused at once (the energy budget still unknown after an outage) is sent again,
+    and so is a steer that ended before the probe saw STEERING (a turn lasts a few 100 ms: it
+    asks for the far end of the servo's reach, so the next one turns back the whole way)."""
     first = group[0]
     for _ in range(20):
-        stack.to_rest(want_locked=first >= P.PHASE_LOCKED, charge=CHARGE)
+        stack.to_rest(want_locked=first in FROM_LOCKED, charge=CHARGE)
         if first in (P.PHASE_IDLE, P.PHASE_LOCKED):
             return
         if first in (P.PHASE_RETRACT, P.PHASE_CHARGE):
             answer = stack.charge_async(CHARGE)
+        elif first == P.PHASE_STEERING:
+            answer = stack.steer_async(stack.farthest_heading())
+        elif first == P.PHASE_DISCHARGE:
+            answer = stack.discharge_async()
         else:
             goal = stack.hop_async(CHARGE)
             stack.spin_for(goal.done, "hop goal not answered")
@@ -84,7 +109,12 @@ def reach(stack: Stack, group: tuple[int, ...]) -> None:
         )
         if arrived(stack, group):
             return
-        stack.notes.append(f"refused: {answer.result()}")
+        result: Any = answer.result()
+        if first == P.PHASE_STEERING and result.error_code == ErrorCode.NONE:
+            stack.notes.append(f"STEERING not seen: steered to {result.heading:.3f} rad")
+            stack.pause()
+            continue
+        stack.notes.append(f"refused: {result}")
         stack.pause(20)
     raise AssertionError(f"never reached {[NAMES[p] for p in group]}: {stack.notes[-3:]}")
 
@@ -184,6 +214,23 @@ def check_after(stack: Stack, kills: list[Kill], before: dict[str, int | None], 
     after = NAMES[s.phase] + (f" ({s.fault_text})" if s.fault_text else "")
     for k in kills:
         k.after = after
+    # The steering servo's angle at the kill, as the probe last saw it.
+    turn_from = kills[0].notes.get("steering_at_kill_rad", math.nan)
+    for k in kills:
+        k.notes.pop("steering_at_kill_rad", None)
+    if kills[0].phase == "STEERING" and SIMULATOR not in killed:
+        # The servo turns on to the goal it had: the cycle's heading must follow it (the robot
+        # yawed). Measured for every target, held to it where the cycle lived through the kill:
+        # a cycle killed mid-turn comes back with the heading of its last record, without the
+        # turn made while it was dead (reported; docs/supervision.md promises nothing here).
+        error = stack.heading_error(since_s=at)
+        k = kills[0]
+        k.notes["heading_error_rad"] = round(error, 3)
+        k.notes["turned_after_kill_rad"] = round(
+            stack.steering.ratio * (stack.steering_rad() - turn_from), 3
+        )
+        if "cycle" not in killed:
+            assert abs(error) <= HEADING_MATCH, f"heading off by {error:.3f} rad when {what}"
     if killed & set(INPUTS):
         assert s.phase == P.PHASE_FAULT, f"no FAULT when {what}: {after}"
     elif stack.starved():
@@ -194,6 +241,13 @@ def check_after(stack: Stack, kills: list[Kill], before: dict[str, int | None], 
         if kills[0].phase == "LOCKED":  # the durable state came back, checked by the switches
             assert s.phase == P.PHASE_LOCKED, after
             assert s.charge_level == pytest.approx(CHARGE, abs=CHARGE_MATCH)
+        if kills[0].phase == "DISCHARGE":
+            # The pawl still holds what the screw was unloading: back armed, and never with a
+            # charge it could throw (unknown while the screw ran on, none at the retracted stop).
+            assert s.phase == P.PHASE_LOCKED, after
+            assert not s.charge_level > UNLOADED_CHARGE, after
+        if kills[0].phase == "STEERING":  # a steer starts at rest: back where the switches say
+            assert s.phase == (P.PHASE_LOCKED if stack.pawl_held() else P.PHASE_IDLE), after
     else:  # monitors and the recorder are not in the control loop: nothing faults
         assert s.fault_code == P.FAULT_NONE, after
 
@@ -221,7 +275,7 @@ def test_kill_at_every_phase_neither_releases_nor_crashes_nor_loses_records(
     for group in SCHEDULE:
         reach(stack, group)
         before = stack.pids()
-        held = stack.phase() in (P.PHASE_CHARGE, P.PHASE_LOCKED) and stack.pawl_held()
+        held = stack.phase() in HOLDING and stack.pawl_held()
         bags = list(stack.bags.glob("*.mcap"))
         kills = [stack.kill(name) for name in target.split("+")]
         for k in kills:
