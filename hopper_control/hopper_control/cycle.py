@@ -586,7 +586,11 @@ class CycleNode(Node):
             rec = self._record
             if rec is not None:
                 self._ctl.restore(
-                    rec.charge_level, rec.heading_rad, sensors.pawl_engaged, sensors.nut_retracted
+                    rec.charge_level,
+                    rec.heading_rad,
+                    sensors.pawl_engaged,
+                    sensors.nut_retracted,
+                    steering_rad=rec.steering_rad,
                 )
                 self._hop_count = hops_after_restart(rec, sensors.pawl_engaged)
                 self._restore_odometry(rec)
@@ -651,6 +655,7 @@ class CycleNode(Node):
             self._hop_count,
             _rounded(charge, 2),
             _rounded(ctl.heading_rad, 3),
+            _rounded(ctl.steering_seen_rad, 3),
             _rounded(pose.x_m, 3),
             _rounded(pose.y_m, 3),
             self._odometry_hop,
@@ -665,6 +670,7 @@ class CycleNode(Node):
             charge_confidence=confidence,
             hop_count=self._hop_count,
             heading_rad=ctl.heading_rad,
+            steering_rad=ctl.steering_seen_rad,
             x_m=pose.x_m,
             y_m=pose.y_m,
             travelled_m=self._odometry.travelled_m,

@@ -106,6 +106,25 @@ def test_reset_resumes_locked_on_a_known_held_charge() -> None:
     assert ctl.reset(sensors(pawl_engaged=True, nut_extended=False)) is Phase.LOCKED
 
 
+def test_a_restored_heading_takes_in_the_turn_the_steering_made_while_the_cycle_was_dead() -> None:
+    """Killed in STEERING (the fault matrix found it): the servo ran on to the goal the dead
+    cycle gave it. The record's servo angle lets the new cycle add that turn; without it the
+    heading stayed where the record left it (0.43 rad off in the matrix)."""
+    c = controller().config
+    ctl = controller()
+    ctl.restore(0.0, 1.0, pawl_engaged=False, nut_retracted=False, steering_rad=0.1)
+    ctl.update(sensors(steering_rad=0.5))
+    expected = math.remainder(1.0 + c.steering_ratio * 0.4, 2 * math.pi)
+    assert ctl.heading_rad == pytest.approx(expected)
+    assert ctl.steering_seen_rad == 0.5
+    # Unknown (an older record) or outside the servo's limits: the heading as saved.
+    for bad in (math.nan, c.steering_max_rad + 1.0, math.inf):
+        ctl = controller()
+        ctl.restore(0.0, 1.0, pawl_engaged=False, nut_retracted=False, steering_rad=bad)
+        ctl.update(sensors(steering_rad=0.5))
+        assert ctl.heading_rad == pytest.approx(1.0)
+
+
 def test_a_restored_charge_is_believed_only_if_the_switches_agree() -> None:
     ctl = controller()
     ctl.restore(0.6, 1.0, pawl_engaged=True, nut_retracted=False)

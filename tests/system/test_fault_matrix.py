@@ -12,8 +12,8 @@ complete event-log line parses and the cycle's state file reads, the killed proc
 (its first message is the recovery time), and the cycle resumes or refuses as
 docs/supervision.md says (a cycle killed in DISCHARGE comes back LOCKED with no charge it could
 throw; one killed in STEERING where the switches say); after a kill in STEERING the cycle's
-heading follows the turn the servo made (measured for every target; held to it unless the cycle
-itself was killed, see check_after); a final hop flies the charge asked for. The figures
+heading follows the turn the servo made, also when the cycle itself was killed mid-turn (see
+check_after); a final hop flies the charge asked for. The figures
 (recovery time, data lost, heading error) are printed per kill.
 """
 
@@ -220,17 +220,16 @@ def check_after(stack: Stack, kills: list[Kill], before: dict[str, int | None], 
         k.notes.pop("steering_at_kill_rad", None)
     if kills[0].phase == "STEERING" and SIMULATOR not in killed:
         # The servo turns on to the goal it had: the cycle's heading must follow it (the robot
-        # yawed). Measured for every target, held to it where the cycle lived through the kill:
-        # a cycle killed mid-turn comes back with the heading of its last record, without the
-        # turn made while it was dead (reported; docs/supervision.md promises nothing here).
+        # yawed), also when the cycle itself was killed mid-turn: its record keeps the servo
+        # angle its heading took in, and the new cycle adds the turn made while it was dead
+        # (it did not, until this suite found it 0.43 rad off; docs/supervision.md).
         error = stack.heading_error(since_s=at)
         k = kills[0]
         k.notes["heading_error_rad"] = round(error, 3)
         k.notes["turned_after_kill_rad"] = round(
             stack.steering.ratio * (stack.steering_rad() - turn_from), 3
         )
-        if "cycle" not in killed:
-            assert abs(error) <= HEADING_MATCH, f"heading off by {error:.3f} rad when {what}"
+        assert abs(error) <= HEADING_MATCH, f"heading off by {error:.3f} rad when {what}"
     if killed & set(INPUTS):
         assert s.phase == P.PHASE_FAULT, f"no FAULT when {what}: {after}"
     elif stack.starved():

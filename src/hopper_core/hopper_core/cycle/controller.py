@@ -641,13 +641,27 @@ class CycleController:
         self._finish(ErrorCode.HARDWARE_FAULT, self.fault_text)
         return self._take_commands()
 
+    @property
+    def steering_seen_rad(self) -> float:
+        """The steering servo's angle the heading estimate has taken in so far (NaN before a
+        reading): saved with the heading, so a restart adds the turn made meanwhile."""
+        return self._last_steering_rad
+
     def restore(
-        self, charge_level: float, heading_rad: float, pawl_engaged: bool, nut_retracted: bool
+        self,
+        charge_level: float,
+        heading_rad: float,
+        pawl_engaged: bool,
+        nut_retracted: bool,
+        steering_rad: float = math.nan,
     ) -> None:
         """Take back a persisted estimate after a restart, checked against the switches.
 
         Only while UNKNOWN (before the first update): a charge is believed only if the pawl
-        still holds one and the nut is not at its retracted stop; never starts anything.
+        still holds one and the nut is not at its retracted stop; never starts anything. The
+        heading goes on from ``steering_rad``, the servo angle it was saved at (when known and
+        within the servo's limits): a steer the dead cycle commanded ran on without it, and the
+        first update adds that turn (on the ground) as any other.
         """
         if self.phase is not Phase.UNKNOWN:
             raise CommandError(f"restore only at start (in {self.phase.name})")
@@ -658,6 +672,9 @@ class CycleController:
         )
         if math.isfinite(heading_rad):
             self.heading_rad = math.remainder(heading_rad, 2 * math.pi)
+            c = self.config
+            if c.steering_min_rad <= steering_rad <= c.steering_max_rad:  # NaN fails
+                self._last_steering_rad = steering_rad
 
     def start_up_failed(self, text: str, fault: FaultCode) -> None:
         """Start-up gave up on an input (see :mod:`hopper_core.cycle.startup`): UNKNOWN -> FAULT.

@@ -30,6 +30,7 @@ class CycleRecord:
     charge_confidence: str  # "end stop", "integrated", "restored", "unknown"
     hop_count: int
     heading_rad: float
+    steering_rad: float = math.nan  # the steering servo's angle the heading took in, NaN unknown
     x_m: float = math.nan  # the dead-reckoned position (odom frame), NaN when unknown
     y_m: float = math.nan
     travelled_m: float = 0.0  # distance dead-reckoned so far (the position's uncertainty)
