@@ -3,8 +3,9 @@
 Publishes ``board/state`` (hopper_msgs/BoardState) at ``publish_rate_hz`` and, at the link step
 after it, whenever the digital inputs or outputs or the link's state change (a pawl switch or a
 nut end stop goes out at once, not at the next period, so the period can be slow: the analog
-channels it carries change slowly); ``diagnostics`` at 1 Hz and at once when the level changes; service ``board/set_outputs`` sets digital outputs
-and answers with the outputs the board acknowledged. The port is opened in on_configure and
+channels it carries change slowly); ``diagnostics`` at 1 Hz and at once when the level changes.
+Service ``board/set_outputs`` sets digital outputs and answers with the outputs the board
+acknowledged. The port is opened in on_configure and
 closed in on_cleanup/on_shutdown; the core driver reconnects with backoff while active.
 
 Threading (STYLE 11): a hardware worker thread (:class:`hopper_core.drivers.worker.HardwareWorker`)

@@ -425,8 +425,11 @@ class Stack:
                 self.notes.append(message)
                 self.pause(20)
                 continue
-            if code in LATE and self.starved():
-                continue  # the fault latched on the way is reset next time round
+            if (code in LATE or code == ErrorCode.WRONG_PHASE) and self.starved():
+                # The fault latched on the way is reset next time round (a request sent on a
+                # state the probe saw just before a late world faulted the cycle is refused
+                # as asked in FAULT: WRONG_PHASE).
+                continue
             assert code == ErrorCode.NONE, f"{message}; {self.context()}"
             self.pause()  # the answer is in: let hopper/state show what it did
         raise AssertionError(f"could not bring the cycle to rest: {self.context()}")

@@ -3,9 +3,10 @@
 One stack per killed process (tests/system/_fault_stack.py: the wire face's onboard nodes
 under the launcher with respawn, the simulator behind its ptys); the same process is killed
 again at each phase in turn (SCHEDULE: IDLE, STEERING (a steer from IDLE to the far end of the
-steering servo's reach), RETRACT, CHARGE, LOCKED, DISCHARGE (the safe unload from LOCKED), the
-jump and the landing), and brought back by the launcher's respawn (or, for the simulator,
-started again behind the same pty links, as a replugged adapter and board). After each kill:
+steering servo's reach), RETRACT, CHARGE, LOCKED, DISCHARGE (the safe unload from LOCKED),
+RELEASE, TAKEOFF or FLIGHT, LANDING and SELF_RIGHTING), and brought back by the launcher's
+respawn (or, for the simulator, started again behind the same pty links, as a replugged adapter
+and board). After each kill:
 the spring was not released unless a release was asked for (one held in CHARGE, LOCKED or
 DISCHARGE is still held), every other process is the one that was running before, every
 complete event-log line parses and the cycle's state file reads, the killed process is back
@@ -39,7 +40,9 @@ from hopper_msgs.msg import HopperState as P
 CHARGE = 0.5
 #: Phases at which each process is killed, in the order a hop passes them (a hop from IDLE
 #: steers first), with the discharge (the safe unload, from LOCKED) after LOCKED; a group is one
-#: kill at whichever of its phases the probe sees first (the jump's are a few 100 ms each).
+#: kill at whichever of its phases the probe sees first: TAKEOFF lasts tens of ms, so the probe
+#: mostly catches FLIGHT after it. A hop that passes a group unseen (it landed upright: no
+#: SELF_RIGHTING) is flown again.
 SCHEDULE: tuple[tuple[int, ...], ...] = (
     (P.PHASE_IDLE,),
     (P.PHASE_STEERING,),
@@ -47,12 +50,21 @@ SCHEDULE: tuple[tuple[int, ...], ...] = (
     (P.PHASE_CHARGE,),
     (P.PHASE_LOCKED,),
     (P.PHASE_DISCHARGE,),
-    (P.PHASE_RELEASE, P.PHASE_TAKEOFF, P.PHASE_FLIGHT),
-    (P.PHASE_LANDING, P.PHASE_SELF_RIGHTING),
+    (P.PHASE_RELEASE,),
+    (P.PHASE_TAKEOFF, P.PHASE_FLIGHT),
+    (P.PHASE_LANDING,),
+    (P.PHASE_SELF_RIGHTING,),
 )
 #: Groups reached from LOCKED at CHARGE (a discharge, a hop's jump and landing); the others
 #: from IDLE (a steer, a charge). Named, not numbered: STEERING's number is above LOCKED's.
-FROM_LOCKED = (P.PHASE_LOCKED, P.PHASE_DISCHARGE, P.PHASE_RELEASE, P.PHASE_LANDING)
+FROM_LOCKED = (
+    P.PHASE_LOCKED,
+    P.PHASE_DISCHARGE,
+    P.PHASE_RELEASE,
+    P.PHASE_TAKEOFF,
+    P.PHASE_LANDING,
+    P.PHASE_SELF_RIGHTING,
+)
 #: The cycle's heading within this of the one the steering servo's travel turned the robot to
 #: (rad; it integrates the same servo readings the probe sees).
 HEADING_MATCH = 0.02
@@ -112,6 +124,11 @@ def reach(stack: Stack, group: tuple[int, ...]) -> None:
         result: Any = answer.result()
         if first == P.PHASE_STEERING and result.error_code == ErrorCode.NONE:
             stack.notes.append(f"STEERING not seen: steered to {result.heading:.3f} rad")
+            stack.pause()
+            continue
+        hop = getattr(result, "result", None)  # a hop's result (a discharge's answer has none)
+        if hop is not None and hop.error_code == ErrorCode.NONE:  # it flew past the group unseen
+            stack.notes.append(f"{[NAMES[p] for p in group]} not seen in a hop: again")
             stack.pause()
             continue
         stack.notes.append(f"refused: {result}")
