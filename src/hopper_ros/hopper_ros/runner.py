@@ -44,8 +44,9 @@ EXECUTORS = ("single", "events", "threads", "mixed")
 #: ros2/rclpy#1405), and the cycle's actions and services are coroutines. docs/supervision.md.
 DEFAULT_EXECUTOR = "single"
 #: The default of a composed stack (the launcher's --compose): ``mixed``, the cycle alone on a
-#: SingleThreadedExecutor. The composed onboard stack at 8.9 % of a core against 12.3 % on
-#: ``single`` (benchmarks/bench_footprint.py, same run; docs/supervision.md, Executors).
+#: SingleThreadedExecutor. The composed onboard stack at 17.0 % of a core against 20.8 % on
+#: ``single`` on a quiet machine (benchmarks/bench_footprint.py, same run; docs/supervision.md,
+#: Executors), and the composed sim profile at 2.0x of the 4x asked against 1.1x.
 COMPOSED_DEFAULT_EXECUTOR = "mixed"
 EXECUTOR_ENV = "HOPPER_EXECUTOR"
 
