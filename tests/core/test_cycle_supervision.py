@@ -125,6 +125,18 @@ def test_a_restored_heading_takes_in_the_turn_the_steering_made_while_the_cycle_
         assert ctl.heading_rad == pytest.approx(1.0)
 
 
+def test_a_turn_the_steering_made_while_unheard_is_added_when_it_is_heard_again() -> None:
+    """The servo driver killed mid-turn (the fault matrix found it 0.75 rad off): the servo ran
+    on while its angle was unknown; the last known angle is kept, so the turn is not lost."""
+    c = controller().config
+    ctl = controller()
+    ctl.update(sensors(steering_rad=0.1))
+    ctl.update(sensors(t=0.1, steering_rad=math.nan))  # offline: unknown, not a new start
+    ctl.update(sensors(t=0.2, steering_rad=0.5))
+    expected = math.remainder(c.steering_ratio * 0.4, 2 * math.pi)
+    assert ctl.heading_rad == pytest.approx(expected)
+
+
 def test_a_restored_charge_is_believed_only_if_the_switches_agree() -> None:
     ctl = controller()
     ctl.restore(0.6, 1.0, pawl_engaged=True, nut_retracted=False)

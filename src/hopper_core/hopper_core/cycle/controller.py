@@ -456,17 +456,17 @@ class CycleController:
             self.charge_level = 1.0
         if not math.isnan(self.charge_level):  # NaN = unknown until an end stop says
             self.charge_level = min(1.0, max(0.0, self.charge_level))
-        if (
-            not math.isnan(self._last_steering_rad)
-            and math.isfinite(sensors.steering_rad)
-            and sensors.foot_contact
-        ):
-            self.heading_rad = math.remainder(
-                self.heading_rad
-                + c.steering_ratio * (sensors.steering_rad - self._last_steering_rad),
-                2 * math.pi,
-            )
-        self._last_steering_rad = sensors.steering_rad
+        # The heading follows the steering servo's travel on the ground. An unknown angle (the
+        # servo offline, its driver dead) keeps the last known one: the servo may run on to its
+        # goal meanwhile, and that turn is added when it is heard again.
+        if math.isfinite(sensors.steering_rad):
+            if not math.isnan(self._last_steering_rad) and sensors.foot_contact:
+                self.heading_rad = math.remainder(
+                    self.heading_rad
+                    + c.steering_ratio * (sensors.steering_rad - self._last_steering_rad),
+                    2 * math.pi,
+                )
+            self._last_steering_rad = sensors.steering_rad
 
     def _step(self, s: Sensors) -> None:
         run = self._run
