@@ -31,6 +31,7 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from hopper_core.config import check, param, param_fields
@@ -297,7 +298,16 @@ class CycleNode(Node):
         self.create_subscription(ServoStates, "servo/states", self._on_servos, 10)
         self.create_subscription(TeleopCommand, "teleop/command", self._on_teleop, 10)
         self.create_subscription(EnergyBudget, "power/budget", self._on_budget, 10)
-        self._commands_pub = self.create_publisher(ServoCommands, "servo/commands", 10)
+        # The commands in force, per servo id: a new reader of servo/commands gets them again.
+        self._sent: dict[int, Any] = {}
+        self._commands_pub = self.create_publisher(
+            ServoCommands,
+            "servo/commands",
+            10,
+            event_callbacks=PublisherEventCallbacks(
+                matched=self._on_commands_matched, use_default_callbacks=False
+            ),
+        )
         self._state_pub = self.create_publisher(HopperState, "hopper/state", 10)
         self._takeoff_pub = self.create_publisher(TakeoffReport, "hopper/takeoff", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
@@ -491,6 +501,9 @@ class CycleNode(Node):
         self._waiting_text = ""
         if verdict.state is StartupState.EXPIRED:
             self._ctl.start_up_failed(verdict.text, verdict.fault)
+            # The safe hold goes out now: the control step waits for sensors that may never
+            # come (a screw a dead predecessor left turning must stop all the same).
+            self._publish_setpoints(self._ctl.take_commands())
             self._note_phase()
         else:
             self.get_logger().info("start-up: every input is in")
@@ -567,7 +580,18 @@ class CycleNode(Node):
             if now:
                 self._tick_timer.reset()
 
+    def _on_commands_matched(self, info: Any) -> None:
+        """A new reader of servo/commands (a respawned servo driver, or this cycle's driver
+        discovered late): it gets the commands in force again. A command published before DDS
+        matched the two is lost (volatile), and the first ones of a restarted cycle stop what
+        its predecessor left running: on a loaded machine the fault matrix saw the screw run
+        on after a restart in DISCHARGE."""
+        if info.current_count_change > 0 and self._sent:
+            self._publish_setpoints(sorted(self._sent.values(), key=lambda sp: sp.id))
+
     def _publish_setpoints(self, setpoints: list[Any]) -> None:
+        for sp in setpoints:
+            self._sent[sp.id] = sp
         if setpoints:
             out = ServoCommands()
             out.header.stamp = self.get_clock().now().to_msg()

@@ -75,3 +75,34 @@ def test_a_repeated_refusal_is_logged_once_and_counted_every_time(
     assert spin_until(executor, counted, 20.0)
     err = capfd.readouterr().err
     assert err.count("teleop charge refused: deadman not held") == 1, err
+
+
+def test_a_reader_of_servo_commands_that_joins_late_gets_the_commands_in_force(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    """A command published before DDS matched its reader is lost (volatile): a restarted
+    cycle's first commands stop what its predecessor left running, so a servo driver matched
+    later (a loaded machine, a respawned driver) must get them again (the fault matrix under
+    load saw the screw run on after a restart)."""
+    from hopper_msgs.msg import ServoCommands
+
+    cycle = CycleNode(
+        context=ros_context, parameter_overrides=[Parameter("startup_grace_s", value=0.5)]
+    )
+    probe = Node("probe", context=ros_context)
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, "hopper/state", states.append, 100)
+    for n in (cycle, probe):
+        executor.add_node(n)
+    # No inputs: start-up gives up, FAULT, and the safe hold goes out (screw stopped, pawl and
+    # righting servos to rest) while nothing reads servo/commands.
+    assert spin_until(
+        executor, lambda: any(s.phase == HopperState.PHASE_FAULT for s in states), 20.0
+    )
+    late = Node("late_driver", context=ros_context)
+    got: list[ServoCommands] = []
+    late.create_subscription(ServoCommands, "servo/commands", got.append, 10)
+    executor.add_node(late)
+    assert spin_until(executor, lambda: bool(got), 20.0), "the late reader got no commands"
+    ids = {c.id for m in got for c in m.commands}
+    assert len(ids) >= 3, ids  # screw, pawl and righting servos at least

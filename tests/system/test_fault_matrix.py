@@ -248,7 +248,13 @@ def check_after(stack: Stack, kills: list[Kill], before: dict[str, int | None], 
         )
         assert abs(error) <= HEADING_MATCH, f"heading off by {error:.3f} rad when {what}"
     if killed & set(INPUTS):
-        assert s.phase == P.PHASE_FAULT, f"no FAULT when {what}: {after}"
+        # A dead input latches FAULT (within 0.5 s of wall time): look for it among the states
+        # since the kill, not in the first of them (on a loaded machine that one can come from
+        # the moment before the cycle noticed; the CI run under load saw CHARGE there).
+        faulted = stack.until(
+            lambda: any(stamp_s(m) > at and m.phase == P.PHASE_FAULT for m in stack.states)
+        )
+        assert faulted, f"no FAULT when {what}: {after}"
     elif stack.starved():
         pass  # the world was late on the loaded machine meanwhile (noted; reset next)
     elif "cycle" in killed:
