@@ -16,9 +16,10 @@ from hopper_control.cycle import CycleNode
 from hopper_msgs.msg import HopperState, TeleopCommand
 
 
-def test_no_inputs_waits_then_faults_once_with_the_reason(
-    ros_context: Context, executor: SingleThreadedExecutor, capfd: pytest.CaptureFixture[str]
-) -> None:
+def cycle_without_inputs(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> list[HopperState]:
+    """A cycle (start-up grace 0.5 s) and a probe on the executor: the states it publishes."""
     cycle = CycleNode(
         context=ros_context, parameter_overrides=[Parameter("startup_grace_s", value=0.5)]
     )
@@ -27,6 +28,13 @@ def test_no_inputs_waits_then_faults_once_with_the_reason(
     probe.create_subscription(HopperState, "hopper/state", states.append, 100)
     for n in (cycle, probe):
         executor.add_node(n)
+    return states
+
+
+def test_no_inputs_waits_then_faults_once_with_the_reason(
+    ros_context: Context, executor: SingleThreadedExecutor, capfd: pytest.CaptureFixture[str]
+) -> None:
+    states = cycle_without_inputs(ros_context, executor)
 
     def said(phase: int, text: str) -> bool:
         return any(s.phase == phase and text in s.fault_text for s in states)
@@ -86,14 +94,7 @@ def test_a_reader_of_servo_commands_that_joins_late_gets_the_commands_in_force(
     load saw the screw run on after a restart)."""
     from hopper_msgs.msg import ServoCommands
 
-    cycle = CycleNode(
-        context=ros_context, parameter_overrides=[Parameter("startup_grace_s", value=0.5)]
-    )
-    probe = Node("probe", context=ros_context)
-    states: list[HopperState] = []
-    probe.create_subscription(HopperState, "hopper/state", states.append, 100)
-    for n in (cycle, probe):
-        executor.add_node(n)
+    states = cycle_without_inputs(ros_context, executor)
     # No inputs: start-up gives up, FAULT, and the safe hold goes out (screw stopped, pawl and
     # righting servos to rest) while nothing reads servo/commands.
     assert spin_until(
