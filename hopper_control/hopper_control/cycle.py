@@ -9,7 +9,8 @@ process (numba never loads here) and published on ``hopper/takeoff``; the pawl t
 Interfaces: action ``hop`` (hopper_msgs/Hop); services ``charge``, ``release``, ``abort``,
 ``discharge``, ``self_right``, ``steer``, ``reset``; topics ``hopper/state`` (20 Hz and on every
 change), ``hopper/takeoff``, ``teleop/command`` (in), ``diagnostics``. Long operations never
-block a callback: services and the action are coroutines that await the controller's outcome.
+block a callback: services and the action are coroutines that await the controller's outcome,
+driven by :mod:`hopper_ros.coro` (no task polls while they wait, on any executor).
 """
 
 from __future__ import annotations
@@ -23,11 +24,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from nav_msgs.msg import Path as PathMsg
-from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action import CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -82,9 +82,11 @@ from hopper_msgs.msg import (
     TeleopCommand,
 )
 from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight, Steer
+from hopper_ros import coro
 from hopper_ros.convert import board_reading, servo_command, servo_reading, takeoff_report
 from hopper_ros.convert_nav import ODOM_FRAME, odometry_msg, pose_stamped
 from hopper_ros.durable import BackgroundWriter
+from hopper_ros.coro import Signal
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
@@ -207,10 +209,6 @@ class CycleNodeConfig:
 class CycleNode(Node):
     """See the module docstring."""
 
-    #: The hop action and the charge, discharge, self-right and steer services await the
-    #: controller's outcome for seconds (hopper_ros.node.Node.LONG_AWAITS).
-    LONG_AWAITS = True
-
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("cycle", **kwargs)
 
@@ -285,8 +283,8 @@ class CycleNode(Node):
         # The model runs in a child process started when a hop begins and stopped when its
         # prediction is in: numba never loads into the onboard process.
         self._predictor = PredictionWorker()
-        self._waiters: dict[int, rclpy.task.Future] = {}  # run id -> future of its Outcome
-        self._phase_waiters: list[rclpy.task.Future] = []
+        self._waiters: dict[int, Signal[Outcome]] = {}  # run id -> its Outcome, once in
+        self._phase_waiters: list[Signal[None]] = []
         self._last_phase = Phase.UNKNOWN
         self._logged_phase = Phase.UNKNOWN
         self._last_prediction: TakeoffReport | None = None
@@ -311,9 +309,9 @@ class CycleNode(Node):
         self._state_pub = self.create_publisher(HopperState, "hopper/state", 10)
         self._takeoff_pub = self.create_publisher(TakeoffReport, "hopper/takeoff", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        # Services await the controller's outcome as coroutines; a pending coroutine holds its
-        # callback group, so they get a reentrant group of their own and the control timer,
-        # the /clock subscription and the sensors keep running meanwhile.
+        # Services await the controller's outcome as coroutines (driven by hopper_ros.coro, see
+        # hopper_ros.node.Node.create_service; a plain one answers at once), in a reentrant
+        # group of their own: nothing they do holds the control timer or the sensors.
         services = ReentrantCallbackGroup()
         for srv_type, name, handler in (
             (Charge, "charge", self._srv_charge),
@@ -338,7 +336,7 @@ class CycleNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._path_pub = self.create_publisher(PathMsg, "hopper/path", latched)
         self.create_timer(1.0, self._publish_odometry)
-        self._action = ActionServer(
+        self._action = coro.ActionServer(
             self,
             Hop,
             requests.ACTION_HOP,
@@ -828,7 +826,7 @@ class CycleNode(Node):
 
     def _begin(
         self, operation: Operation, **kwargs: float
-    ) -> tuple[int, str, rclpy.task.Future | None]:
+    ) -> tuple[int, str, Signal[Outcome] | None]:
         """Start ``operation``; returns (error_code, message, future of its Outcome)."""
         word = requests.WORDS[operation]
         ctl = self._ctl
@@ -855,7 +853,7 @@ class CycleNode(Node):
         except CommandError as e:
             code = CoreErrorCode.BUSY if ctl.busy else CoreErrorCode.INVALID_ARGUMENT
             return self._refused(*requests.refusal(word, ctl.phase, code, str(e), ctl.busy))
-        future = rclpy.task.Future()
+        future: Signal[Outcome] = Signal()
         self._waiters[self._ctl.run_id] = future
         self._last_prediction = None  # a result never carries an earlier hop's prediction
         # The operation's first commands go out now, not at the next control tick.
@@ -1234,9 +1232,9 @@ class CycleNode(Node):
     def _path_poses(self) -> list[Pose2D]:
         return [self._odometry.start, *(landing.pose for landing in self._odometry.landings)]
 
-    def _phase_change(self) -> rclpy.task.Future:
-        """A future the control loop completes at the next phase change or outcome."""
-        future = rclpy.task.Future()
+    def _phase_change(self) -> Signal[None]:
+        """A signal the control loop sets at the next phase change or outcome."""
+        future: Signal[None] = Signal()
         self._phase_waiters.append(future)
         return future
 

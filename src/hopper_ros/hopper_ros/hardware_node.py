@@ -21,12 +21,12 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.lifecycle import LifecyclePublisher, State, TransitionCallbackReturn
 from rclpy.service import Service
 from rclpy.subscription import Subscription
-from rclpy.task import Future
 
 from hopper_core.cli.realtime import SystemClock
 from hopper_core.config import check, param
 from hopper_core.drivers.worker import HardwareWorker
 from hopper_core.errors import DeviceTimeoutError, HopperError
+from hopper_ros.coro import Signal, call_soon
 from hopper_ros.node import LifecycleNode
 from hopper_ros.parameters import declare_config
 
@@ -117,14 +117,14 @@ class HardwareNode(LifecycleNode, Generic[D, K]):
 
     async def wait_for(self, job: concurrent.futures.Future[R], timeout_s: float) -> R:
         """Await a worker job without blocking the executor; DeviceTimeoutError after timeout_s."""
-        wake: Future[None] = Future(executor=self.executor)
-        wake.add_done_callback(lambda _f: None)  # completing it schedules a task: wakes spin
+        wake: Signal[None] = Signal()
 
         def release(_: object = None) -> None:
             if not wake.done():
                 wake.set_result(None)
 
-        job.add_done_callback(release)
+        # The job ends on the worker thread; the signal is set on the executor's.
+        job.add_done_callback(lambda _job: call_soon(self, release))
         timer = self.create_timer(max(timeout_s, 1e-3), release, callback_group=self._group)
         try:
             await wake

@@ -12,12 +12,17 @@ Measured with the onboard nodes composed (benchmarks/bench_footprint.py): 33 of 
 waitables were these handlers; without them a wake of the SingleThreadedExecutor cost about a
 third less CPU. A publisher that wants its own event callbacks still passes them.
 
+A service whose callback is a coroutine (``async def``) is driven by :mod:`hopper_ros.coro`:
+it waits without an rclpy task that polls (the EventsExecutor of this rclpy re-posts a waiting
+task at once, so it spun flat out for as long as the coroutine waited).
+
 Use ``hopper_ros.node.Node`` and ``hopper_ros.node.LifecycleNode`` in place of rclpy's
 (tests/test_packaging.py checks that no node module imports rclpy's directly).
 """
 
 from __future__ import annotations
 
+import inspect
 from typing import Any, ClassVar
 
 import rclpy.lifecycle
@@ -28,6 +33,8 @@ from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from rclpy.type_support import MsgT
 
+from hopper_ros import coro
+
 
 def publisher_events() -> PublisherEventCallbacks:
     """Event callbacks of a stack publisher: none by default (see the module docstring)."""
@@ -35,14 +42,20 @@ def publisher_events() -> PublisherEventCallbacks:
 
 
 class Node(rclpy.node.Node):
-    """rclpy's Node whose publishers have no default QoS event handlers."""
+    """rclpy's Node whose publishers have no default QoS event handlers and whose coroutine
+    services are driven by :mod:`hopper_ros.coro`."""
 
-    #: True for a node whose coroutines (services, actions) await for long: seconds, a whole
-    #: hop. The EventsExecutor of this rclpy runs flat out while a coroutine awaits a future,
-    #: so the ``mixed`` executor keeps such a node on a SingleThreadedExecutor
-    #: (hopper_ros.runner). A hardware node's services await the worker for at most
-    #: ``service_timeout_s`` (1 s), an operator's rare call: not long.
+    #: True for a node whose coroutines await for long in rclpy tasks that poll (the ``mixed``
+    #: executor keeps such a node on a SingleThreadedExecutor, hopper_ros.runner). None of the
+    #: stack's: their services and the hop action are driven by hopper_ros.coro.
     LONG_AWAITS: ClassVar[bool] = False
+
+    def create_service(  # type: ignore[override]
+        self, srv_type: Any, srv_name: str, callback: Any, **kwargs: Any
+    ) -> Any:
+        if inspect.iscoroutinefunction(callback):
+            return coro.create_service(self, srv_type, srv_name, callback, **kwargs)
+        return super().create_service(srv_type, srv_name, callback, **kwargs)
 
     def create_publisher(  # type: ignore[override]
         self,
