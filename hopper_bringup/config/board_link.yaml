@@ -3,7 +3,7 @@
     autostart: true
     port: /dev/serial/by-id/usb-hopper-multiflex2   # the board's USB serial, by id
     baud: 115200                 # bps
-    step_rate_hz: 100.0          # Hz, link service (receive, heartbeats, retransmissions)
+    step_rate_hz: 100.0          # Hz, link poll on a port without a descriptor (else on bytes and timers)
     publish_rate_hz: 10.0        # Hz, board/state; a switch, output or link change also at once
     heartbeat_period_s: 0.1      # s
     hello_period_s: 0.2          # s

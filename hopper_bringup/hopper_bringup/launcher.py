@@ -58,6 +58,7 @@ from hopper_ros.runner import (
     EXECUTORS,
     executor_name,
     make_executor,
+    spin_for,
 )
 
 STOP_GRACE_S = 5.0
@@ -374,7 +375,7 @@ def _spin_composed(
             while rclpy.ok() and time.monotonic() < deadline:
                 if any(getattr(n, "finished", False) for n in nodes):
                     break
-                executor.spin_once(timeout_sec=0.1)
+                spin_for(executor, 0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         for node in nodes:

@@ -1,7 +1,7 @@
 """board_link: the MultiFLEX2-AVR over hopper-link as a lifecycle node (thin adapter).
 
-Publishes ``board/state`` (hopper_msgs/BoardState) at ``publish_rate_hz`` and, at the link step
-after it, whenever the digital inputs or outputs or the link's state change (a pawl switch or a
+Publishes ``board/state`` (hopper_msgs/BoardState) at ``publish_rate_hz`` and, as the frame
+that shows it is served, whenever the digital inputs or outputs or the link's state change (a pawl switch or a
 nut end stop goes out at once, not at the next period, so the period can be slow: the analog
 channels it carries change slowly); ``diagnostics`` at 1 Hz and at once when the level changes.
 Service ``board/set_outputs`` sets digital outputs and answers with the outputs the board
@@ -10,12 +10,13 @@ closed in on_cleanup/on_shutdown; the core driver reconnects with backoff while 
 
 Threading (STYLE 11): a hardware worker thread (:class:`hopper_core.drivers.worker.HardwareWorker`)
 owns the port and the core driver from on_configure to on_cleanup/on_shutdown: it services the
-link at ``step_rate_hz``, publishes ``board/state`` and ``diagnostics`` and executes queued
+link when the board's bytes arrive and when a heartbeat, hello or retransmission is due (it
+waits on the port's descriptor, not a fast poll; ``step_rate_hz`` polls a port without one),
+publishes ``board/state`` and ``diagnostics`` and executes queued
 requests. ``board/set_outputs`` is an rclpy *async* callback in its own reentrant group: it
-queues the command and awaits an rclpy future that the worker completes when the board's ACK
-arrives or the retry budget runs out (bounded by a one-shot timer at (retries + 1.5) x
-ack_timeout_s + 0.1 s); while it is suspended the (single-threaded) executor serves every
-other callback.
+queues the command and awaits a signal (hopper_ros.coro) set when the board's ACK arrives or
+the retry budget runs out (bounded by a one-shot timer at (retries + 1.5) x ack_timeout_s +
+0.1 s); while it is suspended the executor serves every other callback.
 """
 
 from __future__ import annotations
@@ -47,7 +48,14 @@ R = TypeVar("R")
 class BoardLinkNodeConfig(HardwareNodeConfig):
     """The node's own parameters; the link's come from LinkSettings (declared from its fields)."""
 
-    step_rate_hz: float = param(100.0, "Hz", "link service rate", 10.0, 1000.0)
+    step_rate_hz: float = param(
+        100.0,
+        "Hz",
+        "link service rate on a port without a descriptor to wait on; a POSIX port is served "
+        "when the board's bytes arrive and when a heartbeat, hello or retransmission is due",
+        10.0,
+        1000.0,
+    )
     publish_rate_hz: float = param(
         10.0,
         "Hz",
@@ -88,7 +96,14 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
         log = self.get_logger()
         driver = BoardLinkDriver(factory, clock, clock.sleep, settings, log=log.info)
         worker = HardwareWorker(f"{self.get_name()}-link", clock, log=log.warning)
-        worker.every(1.0 / self.node_config.step_rate_hz, lambda: self._step(driver))
+        # The link is served when the board's bytes arrive and when one of its timers is due;
+        # polled at step_rate_hz only on a port without a descriptor to wait on.
+        worker.when_readable(
+            driver.fileno,
+            lambda: self._step(driver),
+            1.0 / self.node_config.step_rate_hz,
+            due=driver.next_due,
+        )
         worker.every(1.0 / self.node_config.publish_rate_hz, lambda: self._publish_state(driver))
         worker.every(
             self.node_config.diagnostics_period_s, lambda: self._publish_diagnostics(driver)

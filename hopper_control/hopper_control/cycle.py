@@ -85,8 +85,8 @@ from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight,
 from hopper_ros import coro
 from hopper_ros.convert import board_reading, servo_command, servo_reading, takeoff_report
 from hopper_ros.convert_nav import ODOM_FRAME, odometry_msg, pose_stamped
-from hopper_ros.durable import BackgroundWriter
 from hopper_ros.coro import Signal
+from hopper_ros.durable import BackgroundWriter
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run

@@ -33,7 +33,7 @@ from hopper_core.config import param
 from hopper_core.drivers.pacing import RestPacer, at_rest
 from hopper_core.drivers.servo_bus import ServoBusDriver
 from hopper_core.drivers.servo_config import BusSettings
-from hopper_core.drivers.worker import HardwareWorker
+from hopper_core.drivers.worker import HardwareWorker, Periodic
 from hopper_core.errors import CommandError, HopperError
 from hopper_core.health import Level as Health
 from hopper_core.robot import ServoReading, ServoSetpoint, load_servo_table
@@ -84,7 +84,9 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
     def __init__(self, **kwargs: Any) -> None:
         self.last_refusal = ""
         self._states_pub: Any = None
-        self._pacer = RestPacer(1.0)  # replaced by build() from the parameters
+        self._pacer = RestPacer(1.0)  # replaced by build() from the parameters, as these are
+        self._poll_task = Periodic(1.0, lambda: None)
+        self._fast_period_s = self._rest_period_s = 1.0
         self._pace_clock: SystemClock = SystemClock()
         self._rest_slower = False
         super().__init__("servo_driver", ServoDriverNodeConfig, **kwargs)
@@ -115,10 +117,17 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         driver = ServoBusDriver(factory, clock, clock.sleep, settings, calibrations, log=log.info)
         worker = HardwareWorker(f"{self.get_name()}-bus", clock, log=log.warning)
         cfg = self.node_config
-        self._pacer = RestPacer(1.0 / min(cfg.rest_rate_hz, cfg.poll_rate_hz), cfg.rest_after_s)
+        self._fast_period_s = 1.0 / cfg.poll_rate_hz
+        self._rest_period_s = 1.0 / min(cfg.rest_rate_hz, cfg.poll_rate_hz)
+        self._pacer = RestPacer(
+            self._rest_period_s, cfg.rest_after_s, slack_s=0.5 * self._fast_period_s
+        )
         self._pace_clock = clock
         self._rest_slower = cfg.rest_rate_hz < cfg.poll_rate_hz  # else: every turn polls
-        worker.every(1.0 / cfg.poll_rate_hz, lambda: self._poll(driver))
+        # At rest the loop itself slows down (a thread woken 50 times a second to skip 40 of
+        # them costs the companion computer about as much as the polls); a command brings it
+        # back at once (_apply).
+        self._poll_task = worker.every(self._fast_period_s, lambda: self._poll(driver))
         worker.every(
             self.node_config.diagnostics_period_s, lambda: self._publish_diagnostics(driver)
         )
@@ -177,8 +186,12 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         if not self._active:
             return
         resting = self._rest_slower and at_rest(driver.states)
-        if not self._pacer.due(self._pace_clock.monotonic(), resting):
-            return  # at rest: this turn of the fast loop is skipped
+        due = self._pacer.due(self._pace_clock.monotonic(), resting)
+        self._poll_task.period_s = (
+            self._rest_period_s if self._pacer.resting else self._fast_period_s
+        )
+        if not due:
+            return  # at rest: this turn of the loop is skipped
         try:
             driver.step()
         except HopperError as e:  # the driver handles bus faults; this is a last guard
@@ -222,7 +235,10 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
             self.get_logger().warning(f"servo command not executed: {e}")
 
     def _apply(self, driver: ServoBusDriver, batch: list[ServoSetpoint]) -> None:
-        self._pacer.commanded(self._pace_clock.monotonic())
+        now = self._pace_clock.monotonic()
+        self._pacer.commanded(now)
+        self._poll_task.period_s = self._fast_period_s  # polled right after this job, then fast
+        self._poll_task.next_t = min(self._poll_task.next_t, now)
         try:
             driver.apply(batch)
         except CommandError as e:

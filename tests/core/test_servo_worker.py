@@ -7,6 +7,8 @@ none depends on how fast a loaded machine runs the thread.
 
 from __future__ import annotations
 
+import math
+import os
 import threading
 
 import pytest
@@ -144,3 +146,101 @@ def test_full_queue_refuses_instead_of_blocking() -> None:
     finally:
         gate.set()
         assert w.stop()
+
+
+# ----- a task served when its descriptor has bytes (the board link) -----------------------------
+def pipe() -> tuple[int, int]:
+    r, w = os.pipe()
+    os.set_blocking(r, False)
+    return r, w
+
+
+def test_a_readable_task_runs_when_bytes_arrive_and_when_its_deadline_comes() -> None:
+    clock = ManualClock(5.0)
+    r, w_fd = pipe()
+    got: list[bytes] = []
+    deadline = [7.0]
+    worker = HardwareWorker("w", clock)
+
+    def serve() -> None:
+        try:
+            got.append(os.read(r, 64))
+        except BlockingIOError:
+            got.append(b"")  # run by its deadline: nothing to read
+            deadline[0] += 1.0
+
+    worker.when_readable(lambda: r, serve, poll_s=0.01, due=lambda: deadline[0])
+    worker.start(thread=False)
+    for _ in range(10):  # no bytes, deadline far: not run, however often the loop turns
+        worker.run_once(0.0)
+        clock.advance(0.01)
+    assert got == []
+    os.write(w_fd, b"frame")
+    worker.run_once(0.0)
+    assert got == [b"frame"]
+    clock.advance(0.002)  # past the guard interval
+    worker.run_once(0.0)
+    assert got == [b"frame"]  # served: the descriptor is empty again
+    clock.advance(7.0 - clock.monotonic())
+    worker.run_once(0.0)
+    assert got == [b"frame", b""]  # its own deadline (a heartbeat, a retransmission)
+    assert worker.stop()
+    os.close(r)
+    os.close(w_fd)
+
+
+def test_a_readable_task_without_a_descriptor_is_polled_at_its_period() -> None:
+    clock = ManualClock(0.0)
+    runs: list[float] = []
+    worker = HardwareWorker("w", clock)
+    worker.when_readable(lambda: None, lambda: runs.append(clock.monotonic()), poll_s=0.01)
+    worker.start(thread=False)
+    for _ in range(10):
+        worker.run_once(0.0)
+        clock.advance(0.005)
+    assert len(runs) == 5  # every 10 ms over 50 ms
+    assert worker.stop()
+
+
+def test_a_job_wakes_a_worker_that_waits_on_a_descriptor() -> None:
+    """The thread blocks in select on the descriptor; a submitted job still runs at once (the
+    wake pipe), not when the next byte or deadline comes."""
+    r, w_fd = pipe()
+    worker = HardwareWorker("w", SystemClock())
+    worker.when_readable(lambda: r, lambda: None, poll_s=1.0, due=lambda: math.inf)
+    worker.start()
+    try:
+        assert worker.call(lambda: "done", timeout_s=30.0) == "done"
+    finally:
+        assert worker.stop()
+        os.close(r)
+        os.close(w_fd)
+
+
+def test_a_periodic_task_may_change_its_own_pace() -> None:
+    """The servo driver's poll at rest: the loop slows down itself, a job brings it back.
+    (Times in binary fractions of a second: exact on the float clock.)"""
+    clock = ManualClock(0.0)
+    worker = HardwareWorker("w", clock)
+    runs: list[float] = []
+
+    def poll() -> None:
+        runs.append(clock.monotonic())
+        task.period_s = 1 / 8 if len(runs) >= 3 else 1 / 32
+
+    task = worker.every(1 / 32, poll)
+    worker.start(thread=False)
+    for _ in range(40):  # 0.625 s in steps of 1/64 s
+        worker.run_once(0.0)
+        clock.advance(1 / 64)
+    # fast three times, then every 1/8 s from the third run on
+    assert runs == [0.0, 1 / 32, 2 / 32, 6 / 32, 10 / 32, 14 / 32, 18 / 32]
+
+    def fast_again() -> None:
+        task.period_s = 1 / 32
+        task.next_t = clock.monotonic()
+
+    worker.submit(fast_again)
+    worker.run_once(0.0)
+    assert runs[-1] == 0.625  # polled right after the job, not at 22/32 s
+    assert worker.stop()

@@ -113,7 +113,7 @@ def release_after_turns(executor: Any, node: Waiting, caller: Node, turns: int =
 
 def test_a_service_answers_once_its_signal_is_set_without_polling(stack: Any) -> None:
     executor, node, caller = stack
-    polls = coro.polls
+    polls = coro.stats.polls
     client = caller.create_client(Discharge, "probe/wait")
     assert client.wait_for_service(timeout_sec=10.0)
     answer = client.call_async(Discharge.Request())
@@ -121,7 +121,7 @@ def test_a_service_answers_once_its_signal_is_set_without_polling(stack: Any) ->
     spin_until(executor, answer)
     assert answer.result().error_msg == "released"
     assert node.counted.resumed_pending == 0
-    assert coro.polls == polls
+    assert coro.stats.polls == polls
 
 
 def test_the_counter_sees_rclpy_s_own_task_resume_a_waiting_coroutine(stack: Any) -> None:

@@ -22,7 +22,7 @@ def test_the_default_and_the_environment_choose_the_executor(
 ) -> None:
     monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
     assert runner.executor_name() == runner.DEFAULT_EXECUTOR == "single"
-    assert runner.executor_name(composed=True) == runner.COMPOSED_DEFAULT_EXECUTOR == "mixed"
+    assert runner.executor_name(composed=True) == runner.COMPOSED_DEFAULT_EXECUTOR == "events"
     monkeypatch.setenv(runner.EXECUTOR_ENV, "events")
     assert runner.executor_name() == runner.executor_name(composed=True) == "events"
 
@@ -109,6 +109,38 @@ def test_mixed_keeps_a_node_that_awaits_long_on_the_single_threaded_executor(
     }
 
 
+def test_no_node_of_the_stack_awaits_in_a_task_that_polls() -> None:
+    """The cycle's services and hop action are driven by hopper_ros.coro, so ``mixed`` (and the
+    composed default) spin it on the EventsExecutor like every other node."""
+    from hopper_control.cycle import CycleNode
+
+    assert CycleNode.LONG_AWAITS is False
+
+
+@pytest.mark.parametrize("name", ["single", "events"])
+def test_spin_for_serves_what_is_due_on_each_executor(ros_context: Context, name: str) -> None:
+    """A runner's loop of spin_for turns delivers every message, in order, on each executor
+    (on the EventsExecutor it spins until the timeout, not the first callback)."""
+    executor = runner.make_executor(name, ros_context)
+    node = Node(f"spin_for_probe_{name}", context=ros_context)
+    got: list[Header] = []
+    node.create_subscription(Header, "probe/spin_for", got.append, 10)
+    pub = node.create_publisher(Header, "probe/spin_for", 10)
+    executor.add_node(node)
+    try:
+        for _ in range(200):
+            if pub.get_subscription_count() and len(got) == 0:
+                for i in range(3):
+                    pub.publish(Header(frame_id=str(i)))
+            runner.spin_for(executor, 0.05)
+            if len(got) >= 3:
+                break
+        assert [h.frame_id for h in got[:3]] == ["0", "1", "2"]
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+
+
 def test_a_shutdown_before_the_executor_exists_is_a_clean_stop() -> None:
     """SIGTERM between a node's construction and its executor's (seen in CI: the mission's
     'interrupted' line lost to an RCLError from the executor's guard condition)."""
@@ -133,13 +165,13 @@ def test_a_signal_while_the_node_is_built_exits_1_with_one_line(
     assert "stopped while starting" in capsys.readouterr().err
 
 
-def test_the_launcher_composes_on_mixed_and_runs_processes_on_single(
+def test_the_launcher_composes_on_events_and_runs_processes_on_single(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     from hopper_bringup.launcher import parse_args
 
     monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
-    assert parse_args(["--compose"]).executor == "mixed"
+    assert parse_args(["--compose"]).executor == "events"
     assert parse_args([]).executor == "single"
     assert parse_args(["--compose", "--executor", "single"]).executor == "single"
     monkeypatch.setenv(runner.EXECUTOR_ENV, "threads")

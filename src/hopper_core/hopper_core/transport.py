@@ -284,6 +284,11 @@ class SerialTransport(TransportBase):
             self.close()
             raise TransportError(f"write to {self.url!r} failed: {e}") from e
 
+    def fileno(self) -> int | None:
+        """The descriptor :meth:`read` reads with ``os.read`` (a POSIX port), for a caller to
+        wait on with ``select``; None when closed or read through pyserial."""
+        return self._fd if self.is_open else None
+
     def read(self, max_bytes: int, timeout_s: float) -> bytes:
         port = self._require()
         fd = self._fd

@@ -18,7 +18,7 @@ charge). This module drives such coroutines itself:
 - :class:`ActionServer` drives its execute callback so (rclpy's creates a polling task).
 
 A coroutine driven here may still await an rclpy Future (it yields nothing): it is then
-resumed at the next executor turn, as rclpy would (counted in :data:`polls`), which costs what
+resumed at the next executor turn, as rclpy would (counted in ``stats.polls``), which costs what
 rclpy's task costs. The stack's long waits all await a Signal.
 """
 
@@ -34,8 +34,15 @@ from hopper_msgs.msg import ErrorCode
 
 T = TypeVar("T")
 
-#: Resumptions of a driven coroutine that awaited something other than a Signal (it polls).
-polls = 0
+
+class Stats:
+    """What :func:`drive` did in this process."""
+
+    #: Resumptions of a driven coroutine that awaited something other than a Signal (polling).
+    polls = 0
+
+
+stats = Stats()
 
 
 class Signal(Generic[T]):
@@ -100,7 +107,6 @@ def drive(
     ``done(result, None)`` or ``done(None, error)`` when it ends."""
 
     def step() -> None:
-        global polls
         try:
             awaited = coro.send(None)
         except StopIteration as stop:
@@ -112,7 +118,7 @@ def drive(
         if isinstance(awaited, Signal):
             awaited.add_done_callback(lambda _s: call_soon(node, step))
         else:  # an rclpy Future or a bare yield: poll at the executor's pace
-            polls += 1
+            stats.polls += 1
             call_soon(node, step)
 
     step()

@@ -19,6 +19,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 try:  # the pybind module's error type; fall back to RuntimeError, its base
     from rclpy._rclpy_pybind11 import RCLError
@@ -34,20 +35,19 @@ except ImportError:  # pragma: no cover
 #: composed stack: each wait set holds one node's entities and wakes for that node's events
 #: only, instead of every node's entities on every node's wake).
 #: ``mixed`` spins each node on the EventsExecutor, except a node whose coroutines await for
-#: long (:attr:`hopper_ros.node.Node.LONG_AWAITS`: the cycle), which keeps a
-#: SingleThreadedExecutor; composed, the two executors spin on two threads.
+#: long in rclpy tasks that poll (:attr:`hopper_ros.node.Node.LONG_AWAITS`; none of the stack's
+#: since hopper_ros.coro drives them), which keeps a SingleThreadedExecutor; composed, the two
+#: executors spin on two threads.
 EXECUTORS = ("single", "events", "threads", "mixed")
 #: The executor every node spins on unless ``HOPPER_EXECUTOR`` (or the launcher's --executor)
-#: says otherwise. Not ``events``: it costs half the CPU of ``single`` at idle and answers a
-#: teleop command sooner, but in this rclpy release it spins flat out while a coroutine awaits
-#: a future (the cycle at 95 % of a core through a hop action, measured; the same family as
-#: ros2/rclpy#1405), and the cycle's actions and services are coroutines. docs/supervision.md.
+#: says otherwise.
 DEFAULT_EXECUTOR = "single"
-#: The default of a composed stack (the launcher's --compose): ``mixed``, the cycle alone on a
-#: SingleThreadedExecutor. The composed onboard stack at 17.0 % of a core against 20.8 % on
-#: ``single`` on a quiet machine (benchmarks/bench_footprint.py, same run; docs/supervision.md,
-#: Executors), and the composed sim profile at 2.0x of the 4x asked against 1.1x.
-COMPOSED_DEFAULT_EXECUTOR = "mixed"
+#: The default of a composed stack (the launcher's --compose): ``events``. In this rclpy
+#: release the EventsExecutor spins flat out while an rclpy task awaits a future (the cycle
+#: was at 95 % of a core through a hop action; the same family as ros2/rclpy#1405); the
+#: stack's coroutines are driven by hopper_ros.coro and poll nothing, so it is safe here.
+#: Figures: benchmarks/bench_footprint.py, docs/supervision.md (Executors).
+COMPOSED_DEFAULT_EXECUTOR = "events"
 EXECUTOR_ENV = "HOPPER_EXECUTOR"
 
 
@@ -97,7 +97,7 @@ class ExecutorThreads:
         consecutive = 0
         while not self._stop.is_set() and node.context.ok():
             try:
-                executor.spin_once(timeout_sec=0.1)
+                spin_for(executor, 0.1)
                 consecutive = 0
             except ExternalShutdownException:
                 return
@@ -151,6 +151,16 @@ def make_executor(name: str, context: Context | None = None) -> Any:
     return SingleThreadedExecutor(context=context)
 
 
+def spin_for(executor: Any, timeout_sec: float) -> None:
+    """One turn of a runner's loop. A Python executor (and :class:`ExecutorThreads`): rclpy's
+    ``spin_once``, one callback or the timeout. The EventsExecutor: every callback due within
+    ``timeout_sec``, without the return to Python after each that its ``spin_once`` makes."""
+    if isinstance(executor, (SingleThreadedExecutor, ExecutorThreads)):
+        executor.spin_once(timeout_sec=timeout_sec)
+    else:
+        executor.spin_until_future_complete(Future(), timeout_sec=timeout_sec)
+
+
 def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
     """Spin ``node`` on the chosen executor (:func:`executor_name`) until ``done()`` or shutdown.
 
@@ -171,7 +181,7 @@ def spin_node(node: Node, done: Callable[[], bool] | None = None) -> None:
     try:
         while node.context.ok() and not (done is not None and done()):
             try:
-                executor.spin_once(timeout_sec=0.1)
+                spin_for(executor, 0.1)
                 consecutive = 0
             except (RCLError, RuntimeError) as e:
                 if not node.context.ok():

@@ -35,6 +35,9 @@ from hopper_core.transport import Transport, TransportBase
 NAN = math.nan
 
 
+_READ_CHUNK = 4096  # bytes per read of the port
+
+
 class LinkState(enum.Enum):
     DISCONNECTED = "disconnected"
     HANDSHAKE = "handshake"
@@ -183,6 +186,27 @@ class BoardLinkDriver:
         return frame
 
     # ----- the periodic step --------------------------------------------------------------
+    def fileno(self) -> int | None:
+        """The open port's descriptor, to wait for the board's bytes on (None: nothing open, or
+        a port without one: then :meth:`step` is polled)."""
+        t = self._transport
+        fileno = getattr(t, "fileno", None) if t is not None else None
+        return fileno() if callable(fileno) else None
+
+    def next_due(self) -> float:
+        """When :meth:`step` must run though no byte came (the driver's clock): the next
+        connection attempt or hello, the link's silence timeout, the next heartbeat, the
+        earliest retransmission."""
+        s = self.settings
+        if self.state is LinkState.DISCONNECTED:
+            return self._next_connect if self._wanted_open else math.inf
+        if self.state is LinkState.HANDSHAKE:
+            return self._next_hello
+        due = min(self._last_rx + s.link_timeout_s, self._next_heartbeat)
+        for pend in self._pending.values():
+            due = min(due, pend.sent_at + s.ack_timeout_s)
+        return due
+
     def step(self) -> None:
         now = self._clock.monotonic()
         if self.state is LinkState.DISCONNECTED:
@@ -209,7 +233,7 @@ class BoardLinkDriver:
     def _receive(self, now: float) -> None:
         assert self._transport is not None
         while True:
-            data = self._transport.read(4096, 0.0)
+            data = self._transport.read(_READ_CHUNK, 0.0)
             if not data:
                 break
             crc_before = self._parser.crc_errors + self._parser.malformed
@@ -221,6 +245,8 @@ class BoardLinkDriver:
                 self.counters.frames_received += 1
                 self._last_rx = now
                 self._handle(f, now)
+            if len(data) < _READ_CHUNK:
+                break  # all there was (no second read just to find the port empty)
 
     def _timers(self, now: float) -> None:
         if self.state is LinkState.HANDSHAKE and now >= self._next_hello:

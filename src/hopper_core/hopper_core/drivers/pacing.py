@@ -36,6 +36,10 @@ class RestPacer:
 
     rest_period_s: float
     rest_after_s: float = 1.0
+    #: A poll this much early still counts as due at rest: the fast loop that asks, woken at
+    #: the rest period, may come a little early (its schedule is nominal, the poll's time is
+    #: when it ran).
+    slack_s: float = 0.0
     _last_poll_s: float = -math.inf
     _busy_until_s: float = -math.inf
     _resting: bool = False
@@ -59,7 +63,7 @@ class RestPacer:
     def due(self, now_s: float, still: bool) -> bool:
         """Poll now? ``still``: the last readings were :func:`at_rest`."""
         self._resting = still and now_s >= self._busy_until_s
-        if self._resting and now_s - self._last_poll_s < self.rest_period_s:
+        if self._resting and now_s - self._last_poll_s < self.rest_period_s - self.slack_s:
             return False
         self._last_poll_s = now_s
         return True
