@@ -457,9 +457,11 @@ class CycleNode(Node):
             foot_contact=bool(di & DigitalInput.FOOT_CONTACT),
             upright=bool(di & DigitalInput.UPRIGHT),
             screw_velocity_rad_s=screw.velocity if screw and math.isfinite(screw.velocity) else 0.0,
+            # Unknown (the servo offline, or not in the message) is NaN, never a number: the
+            # controller then keeps the last known angle and holds there.
             steering_rad=steering.position
             if steering and math.isfinite(steering.position)
-            else 0.0,
+            else math.nan,
             servos_online=online,
             board_link_up=board_fresh and board.link_up,
             deadman=self._teleop.deadman(steady),

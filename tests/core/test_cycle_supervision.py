@@ -28,7 +28,7 @@ from hopper_core.cycle.persist import (
     position_after_restart,
     save,
 )
-from hopper_core.errors import ConfigError
+from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import load_params
 from hopper_core.world import nut_stroke_m
 
@@ -135,6 +135,27 @@ def test_a_turn_the_steering_made_while_unheard_is_added_when_it_is_heard_again(
     ctl.update(sensors(t=0.2, steering_rad=0.5))
     expected = math.remainder(c.steering_ratio * 0.4, 2 * math.pi)
     assert ctl.heading_rad == pytest.approx(expected)
+
+
+def test_a_hold_with_the_steering_angle_unknown_holds_the_last_known_one() -> None:
+    """Aborted while the steering servo is unheard (its driver dead): the safe hold keeps the
+    angle last seen, not 0 rad (the node once passed an unknown angle on as 0.0) and not NaN
+    (a goal the driver refuses)."""
+    ctl = controller()
+    ctl.update(sensors(steering_rad=0.3))
+    ctl.start(Operation.STEER, sensors(t=0.05, steering_rad=0.3), heading_rad=0.5)
+    ctl.take_commands()
+    ctl.update(sensors(t=0.1, steering_rad=math.nan))
+    ctl.abort(sensors(t=0.15, steering_rad=math.nan), "probe")
+    held = {c.id: c.goal for c in ctl.take_commands()}
+    assert held[ctl.config.steering_id] == pytest.approx(0.3)
+
+
+def test_no_heading_is_planned_from_an_unknown_steering_angle() -> None:
+    ctl = controller()
+    ctl.update(sensors(steering_rad=0.2))  # IDLE
+    with pytest.raises(CommandError, match="steering servo's angle is unknown"):
+        ctl.start(Operation.STEER, sensors(steering_rad=math.nan), heading_rad=0.5)
 
 
 def test_a_restored_charge_is_believed_only_if_the_switches_agree() -> None:

@@ -21,7 +21,7 @@ def test_the_default_and_the_environment_choose_the_executor(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
-    assert runner.executor_name() == runner.DEFAULT_EXECUTOR == "single"
+    assert runner.executor_name() == runner.DEFAULT_EXECUTOR == "events"
     assert runner.executor_name(composed=True) == runner.COMPOSED_DEFAULT_EXECUTOR == "events"
     monkeypatch.setenv(runner.EXECUTOR_ENV, "events")
     assert runner.executor_name() == runner.executor_name(composed=True) == "events"
@@ -165,14 +165,14 @@ def test_a_signal_while_the_node_is_built_exits_1_with_one_line(
     assert "stopped while starting" in capsys.readouterr().err
 
 
-def test_the_launcher_composes_on_events_and_runs_processes_on_single(
+def test_the_launcher_composes_and_runs_processes_on_events(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     from hopper_bringup.launcher import parse_args
 
     monkeypatch.delenv(runner.EXECUTOR_ENV, raising=False)
     assert parse_args(["--compose"]).executor == "events"
-    assert parse_args([]).executor == "single"
+    assert parse_args([]).executor == "events"
     assert parse_args(["--compose", "--executor", "single"]).executor == "single"
     monkeypatch.setenv(runner.EXECUTOR_ENV, "threads")
     assert parse_args(["--compose"]).executor == parse_args([]).executor == "threads"

@@ -327,16 +327,35 @@ class Stack:
         steering = next(s for s in m.servos if s.name == self.steering.name)
         return bool(steering.online and not steering.moving)
 
-    def heading_error(self, since_s: float) -> float:
+    def heading_error(self, since_s: float, within: float) -> tuple[float, float, float]:
         """Once the steering servo is at rest: the cycle's heading minus the one the servo's
         travel since the last steer began turned the robot to (rad; the robot yaws by the
-        servo's ratio per rad of it on its foot)."""
+        servo's ratio per rad of it on its foot). Returns the error in the first state after
+        the servo came to rest, the error once it is ``within`` (or at the suite's timeout),
+        and the seconds from rest to then.
+
+        The first may still be off and right a moment later, and that is no error: a cycle
+        that has not yet heard a respawned driver (DDS matches each reader at its own moment;
+        the probe may hear it first) holds the last angle it knew, and takes the turn in when
+        it hears the servo again. What it must do is come to the right heading.
+        """
         self.spin_for(lambda: self.steering_still(since_s), "the steering servo turns on")
-        now = time.time()
-        s = self.settled(since_s=now)
         heading, servo = self.steered_from
-        expected = heading + self.steering.ratio * (self.steering_rad() - servo)
-        return math.remainder(s.heading - expected, 2 * math.pi)
+
+        def error() -> float:
+            s = self.last
+            assert s is not None
+            expected = heading + self.steering.ratio * (self.steering_rad() - servo)
+            return math.remainder(s.heading - expected, 2 * math.pi)
+
+        rest_at = time.time()
+        self.settled(since_s=rest_at)
+        first = error()
+        self.until(  # at the timeout: the error at that moment
+            lambda: self.fresh_state(time.time() - 0.5) is not None and abs(error()) <= within,
+            WAIT_S,
+        )
+        return first, error(), time.time() - rest_at
 
     def pawl_held(self) -> bool:
         # Only a report with the link up says anything about the pawl: a respawned board_link

@@ -240,17 +240,15 @@ def check_after(stack: Stack, kills: list[Kill], before: dict[str, int | None], 
         # yawed), also when the cycle itself was killed mid-turn: its record keeps the servo
         # angle its heading took in, and the new cycle adds the turn made while it was dead
         # (it did not, until this suite found it 0.43 rad off; docs/supervision.md).
-        error = stack.heading_error(since_s=at)
+        first, error, took = stack.heading_error(since_s=at, within=HEADING_MATCH)
         k = kills[0]
         k.notes["heading_error_rad"] = round(error, 3)
+        k.notes["heading_error_at_rest_rad"] = round(first, 3)
+        k.notes["heading_settled_s"] = round(took, 2)
         k.notes["turned_after_kill_rad"] = round(
             stack.steering.ratio * (stack.steering_rad() - turn_from), 3
         )
-        if "servo_driver" not in killed:
-            assert abs(error) <= HEADING_MATCH, f"heading off by {error:.3f} rad when {what}"
-        # KNOWN OPEN (session 6): the servo driver killed mid-turn still leaves the heading off
-        # now and then (0.154 rad in one run of three since the last-known-angle fix, 0.0 in
-        # the others): measured and printed here, not yet held; docs/supervision.md.
+        assert abs(error) <= HEADING_MATCH, f"heading off by {error:.3f} rad when {what}"
     if killed & set(INPUTS):
         # A dead input latches FAULT (within 0.5 s of wall time): look for it among the states
         # since the kill, not in the first of them (on a loaded machine that one can come from

@@ -40,13 +40,13 @@ except ImportError:  # pragma: no cover
 #: executors spin on two threads.
 EXECUTORS = ("single", "events", "threads", "mixed")
 #: The executor every node spins on unless ``HOPPER_EXECUTOR`` (or the launcher's --executor)
-#: says otherwise.
-DEFAULT_EXECUTOR = "single"
-#: The default of a composed stack (the launcher's --compose): ``events``. In this rclpy
-#: release the EventsExecutor spins flat out while an rclpy task awaits a future (the cycle
-#: was at 95 % of a core through a hop action; the same family as ros2/rclpy#1405); the
-#: stack's coroutines are driven by hopper_ros.coro and poll nothing, so it is safe here.
-#: Figures: benchmarks/bench_footprint.py, docs/supervision.md (Executors).
+#: says otherwise: ``events``, as processes and composed. In this rclpy release the
+#: EventsExecutor spins flat out while an rclpy task awaits a future (the cycle was at 95 % of
+#: a core through a hop action; the same family as ros2/rclpy#1405); the stack's coroutines
+#: are driven by hopper_ros.coro and poll nothing, so it is safe here, and it costs less than
+#: half the CPU of ``single``. Figures: benchmarks/bench_footprint.py, docs/supervision.md.
+DEFAULT_EXECUTOR = "events"
+#: The default of a composed stack (the launcher's --compose).
 COMPOSED_DEFAULT_EXECUTOR = "events"
 EXECUTOR_ENV = "HOPPER_EXECUTOR"
 

@@ -338,6 +338,8 @@ class CycleController:
         smallest one inside the servo's range wins.
         """
         c = self.config
+        if not math.isfinite(s.steering_rad):
+            raise CommandError("the steering servo's angle is unknown: no heading can be planned")
         delta = math.remainder(heading_rad - self.heading_rad, 2 * math.pi)
         candidates = [
             s.steering_rad + (delta + k * 2 * math.pi) / c.steering_ratio for k in (0, -1, 1)
@@ -726,7 +728,9 @@ class CycleController:
         pawl servo back to rest (a pawl left at its trip angle would let a charge go)."""
         c = self.config
         self._command(self._wheel(0.0))
-        self._command(self._joint(c.steering_id, s.steering_rad))
+        hold = s.steering_rad if math.isfinite(s.steering_rad) else self._last_steering_rad
+        if math.isfinite(hold):  # unknown and never known: no goal to hold (nothing invented)
+            self._command(self._joint(c.steering_id, hold))
         self._command(self._joint(c.righting_id, c.righting_rest_rad))
         self._command(self._joint(c.pawl_id, c.pawl_rest_rad))
 

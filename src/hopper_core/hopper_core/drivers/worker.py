@@ -284,7 +284,7 @@ class HardwareWorker:
             return max(rd.next_poll, rd.not_before)
         if rd.due is None:
             return math.inf
-        return max(self._guarded(rd.due, math.inf), rd.not_before)
+        return max(float(self._guarded(rd.due, math.inf)), rd.not_before)
 
     def _select(self, fd: int, wait: float) -> bool:
         """Block until ``fd`` has bytes, a job wakes the pipe, or ``wait`` s; True if readable.
