@@ -319,3 +319,32 @@ def test_servo_bus_through_the_tunnel(backend: str, tmp_path: Path) -> None:
         assert drv.states[0].position == pytest.approx(0.3, abs=0.02)
     finally:
         r.close()
+
+
+def test_the_link_says_when_it_must_be_stepped_without_bytes() -> None:
+    """``next_due``: what a worker that steps the link only on bytes and deadlines waits for
+    (the board link node). Each deadline the link keeps is covered: the heartbeat and the
+    silence timeout while UP, the retransmission of an unacknowledged command, the next hello
+    while handshaking, nothing while closed."""
+    rig = Rig()
+    try:
+        s = rig.link.settings
+        assert rig.link.next_due() == math.inf  # closed, not wanted open
+        rig.connect()
+        assert rig.link.state is LinkState.UP
+        now = rig.clock.monotonic()
+        due = rig.link.next_due()
+        assert now - 0.02 <= due <= now + s.heartbeat_period_s  # the next heartbeat
+        rig.board.faults.mute = True
+        seq = rig.link.submit_outputs(DO.LED_STATUS, DO.LED_STATUS)
+        assert rig.link.next_due() <= rig.clock.monotonic() + s.ack_timeout_s  # retransmission
+        # stepped only when due, the muted board's silence is noticed in time
+        end = rig.clock.monotonic() + s.link_timeout_s + 0.2
+        while rig.link.state is LinkState.UP and rig.clock.monotonic() < end:
+            rig.clock.advance(max(0.0, rig.link.next_due() - rig.clock.monotonic()) + 1e-6)
+            rig.link.step()
+        assert rig.link.state is LinkState.HANDSHAKE
+        assert rig.link.outputs_outcome(seq)[0]  # the command ended (the link went down)
+        assert rig.link.next_due() <= rig.clock.monotonic() + s.hello_period_s
+    finally:
+        rig.close()

@@ -26,6 +26,11 @@ def test_stop_with_kill_kills_a_child_that_does_not_answer() -> None:
     children = list(pool._processes.values())
     assert len(children) == 1 and children[0].is_alive()
     worker.stop(kill=True)
-    children[0].join(timeout=60)
+    # The pool's management thread reaps its children too: a join that lost that race to
+    # waitpid returns with the exit code not yet set. Ask again (bounded; not a timing check).
+    for _ in range(600):
+        children[0].join(timeout=0.1)
+        if children[0].exitcode is not None:
+            break
     assert children[0].exitcode == -9  # SIGKILL: a hung prediction is not waited for
     assert not worker.alive
