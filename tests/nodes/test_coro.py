@@ -111,40 +111,34 @@ def release_after_turns(executor: Any, node: Waiting, caller: Node, turns: int =
     spin_until(executor, client.call_async(Trigger.Request()))
 
 
-def test_a_service_answers_once_its_signal_is_set_without_polling(stack: Any) -> None:
+def ask_while_waiting(stack: Any, service: str) -> Discharge.Response:
+    """Call ``service``; the answer, which comes after its coroutine was released."""
     executor, node, caller = stack
-    polls = coro.stats.polls
-    client = caller.create_client(Discharge, "probe/wait")
+    client = caller.create_client(Discharge, service)
     assert client.wait_for_service(timeout_sec=10.0)
     answer = client.call_async(Discharge.Request())
     release_after_turns(executor, node, caller)
     spin_until(executor, answer)
-    assert answer.result().error_msg == "released"
-    assert node.counted.resumed_pending == 0
+    return answer.result()
+
+
+def test_a_service_answers_once_its_signal_is_set_without_polling(stack: Any) -> None:
+    polls = coro.stats.polls
+    assert ask_while_waiting(stack, "probe/wait").error_msg == "released"
+    assert stack[1].counted.resumed_pending == 0
     assert coro.stats.polls == polls
 
 
 def test_the_counter_sees_rclpy_s_own_task_resume_a_waiting_coroutine(stack: Any) -> None:
     """The contrast: the same coroutine as an rclpy service task is resumed while it waits."""
-    executor, node, caller = stack
-    client = caller.create_client(Discharge, "probe/rclpy")
-    assert client.wait_for_service(timeout_sec=10.0)
-    answer = client.call_async(Discharge.Request())
-    release_after_turns(executor, node, caller)
-    spin_until(executor, answer)
-    assert answer.result().error_msg == "released"
-    assert node.counted.resumed_pending >= 10
+    assert ask_while_waiting(stack, "probe/rclpy").error_msg == "released"
+    assert stack[1].counted.resumed_pending >= 10
 
 
 def test_an_error_in_a_driven_service_is_answered_with_its_code_and_text(stack: Any) -> None:
-    executor, node, caller = stack
-    client = caller.create_client(Discharge, "probe/fail")
-    assert client.wait_for_service(timeout_sec=10.0)
-    answer = client.call_async(Discharge.Request())
-    release_after_turns(executor, node, caller)
-    spin_until(executor, answer)
-    assert answer.result().error_code == ErrorCode.INTERNAL
-    assert "ValueError: the probe fails" in answer.result().error_msg
+    answer = ask_while_waiting(stack, "probe/fail")
+    assert answer.error_code == ErrorCode.INTERNAL
+    assert "ValueError: the probe fails" in answer.error_msg
 
 
 def test_an_action_goal_ends_once_its_signal_is_set_without_polling(stack: Any) -> None:

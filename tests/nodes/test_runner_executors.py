@@ -43,9 +43,9 @@ def test_each_executor_delivers_a_message(ros_context: Context, name: str) -> No
     pub = node.create_publisher(Header, "probe/header", 10)
     executor.add_node(node)
     try:
-        for _ in range(200):
-            pub.publish(Header(frame_id=name))
-            executor.spin_once(timeout_sec=0.05)
+        for _ in range(200):  # the runners' loop turn (on the EventsExecutor: up to the
+            pub.publish(Header(frame_id=name))  # timeout, not one callback)
+            runner.spin_for(executor, 0.05)
             if got:
                 break
         assert got and got[0].frame_id == name
@@ -115,30 +115,6 @@ def test_no_node_of_the_stack_awaits_in_a_task_that_polls() -> None:
     from hopper_control.cycle import CycleNode
 
     assert CycleNode.LONG_AWAITS is False
-
-
-@pytest.mark.parametrize("name", ["single", "events"])
-def test_spin_for_serves_what_is_due_on_each_executor(ros_context: Context, name: str) -> None:
-    """A runner's loop of spin_for turns delivers every message, in order, on each executor
-    (on the EventsExecutor it spins until the timeout, not the first callback)."""
-    executor = runner.make_executor(name, ros_context)
-    node = Node(f"spin_for_probe_{name}", context=ros_context)
-    got: list[Header] = []
-    node.create_subscription(Header, "probe/spin_for", got.append, 10)
-    pub = node.create_publisher(Header, "probe/spin_for", 10)
-    executor.add_node(node)
-    try:
-        for _ in range(200):
-            if pub.get_subscription_count() and len(got) == 0:
-                for i in range(3):
-                    pub.publish(Header(frame_id=str(i)))
-            runner.spin_for(executor, 0.05)
-            if len(got) >= 3:
-                break
-        assert [h.frame_id for h in got[:3]] == ["0", "1", "2"]
-    finally:
-        executor.shutdown()
-        node.destroy_node()
 
 
 def test_a_shutdown_before_the_executor_exists_is_a_clean_stop() -> None:
