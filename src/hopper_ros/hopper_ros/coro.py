@@ -176,9 +176,16 @@ def create_service(
     service = node.create_service(srv_type, name, callback, **kwargs)
     send = service.send_response
 
+    def send_late(response: Any, header: Any) -> None:
+        # From a resumed coroutine, in an executor task: an error here would end the spin.
+        try:
+            send(response, header)
+        except Exception as e:  # the client gone, the context shut down: say it, go on
+            node.get_logger().warning(f"{name}: response not sent: {type(e).__name__}: {e}")
+
     def send_response(response: Any, header: Any) -> None:
         if isinstance(response, Deferred):
-            response.hold(header, send)
+            response.hold(header, send_late)
         else:
             send(response, header)
 

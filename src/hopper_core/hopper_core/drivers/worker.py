@@ -89,6 +89,7 @@ class HardwareWorker:
         self._periodic: list[Periodic] = []
         self._readable: _Readable | None = None
         self._wake: tuple[int, int] | None = None  # pipe (read, write) a job wakes select with
+        self._wake_lock = threading.Lock()  # no write to a pipe being closed (its fd reused)
         self._thread: threading.Thread | None = None
         self._driven = False  # started without a thread: the caller calls run_once()
         self._stopping = False
@@ -130,9 +131,10 @@ class HardwareWorker:
             self._wake = (r, w)
 
     def _notify(self) -> None:
-        if self._wake is not None:
-            with contextlib.suppress(BlockingIOError, OSError):
-                os.write(self._wake[1], b"!")  # a full pipe wakes select all the same
+        with self._wake_lock:
+            if self._wake is not None:
+                with contextlib.suppress(BlockingIOError, OSError):
+                    os.write(self._wake[1], b"!")  # a full pipe wakes select all the same
 
     def start(self, *, thread: bool = True) -> HardwareWorker:
         """Start the thread (or, ``thread=False``, let the caller turn the loop: run_once)."""
@@ -227,7 +229,8 @@ class HardwareWorker:
             self._close_wake()
 
     def _close_wake(self) -> None:
-        wake, self._wake = self._wake, None
+        with self._wake_lock:
+            wake, self._wake = self._wake, None
         if wake is not None:
             for fd in wake:
                 with contextlib.suppress(OSError):
