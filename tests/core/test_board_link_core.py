@@ -348,3 +348,22 @@ def test_the_link_says_when_it_must_be_stepped_without_bytes() -> None:
         assert rig.link.next_due() <= rig.clock.monotonic() + s.hello_period_s
     finally:
         rig.close()
+
+
+def test_the_link_is_up_to_its_readers_only_once_the_inputs_are_known() -> None:
+    """Between the handshake and the board's first report the inputs read 0: a pawl found
+    free, to a cycle holding a charge (the fault matrix saw a respawned board_link publish
+    that, link up). Until the report, the reading says the link is not up."""
+    rig = Rig()
+    try:
+        rig.board.digital_inputs = DI.PAWL_ENGAGED | DI.UPRIGHT
+        rig.link.open()
+        while rig.link.state is not LinkState.UP:
+            rig.run(0.001, period=0.001)
+        r = rig.link.reading()
+        assert not r.link_up and r.digital_inputs == 0  # no report yet: unknown
+        rig.run(0.2)
+        r = rig.link.reading()
+        assert r.link_up and r.digital_inputs == DI.PAWL_ENGAGED | DI.UPRIGHT
+    finally:
+        rig.close()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,12 @@ class InterfacePeer(Node):
         if goal_handle.request != sample_message(self._hop.Goal, 3):
             goal_handle.abort()
             return self._hop.Result()
+        # A feedback message sent before DDS matched the client's feedback reader is lost
+        # (volatile), and the test then waits for it in vain (seen under load): wait, bounded,
+        # until the graph shows the reader.
+        deadline = time.monotonic() + 20.0
+        while self.count_subscribers("hop/_action/feedback") == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
         goal_handle.publish_feedback(sample_message(self._hop.Feedback, 4))
         goal_handle.succeed()
         return sample_message(self._hop.Result, 5)

@@ -133,6 +133,7 @@ class BoardLinkDriver:
         self._pending: dict[int, _Pending] = {}
         self._board_seq: int | None = None
         self._was_up = False
+        self._inputs_known = False  # a sensor report came since the last handshake
         self.last_error = ""
         self.servo_rx = bytearray()  # bytes from the tunnelled servo bus
         self._submitted: dict[int, _Pending] = {}
@@ -153,6 +154,7 @@ class BoardLinkDriver:
 
     def _set_down(self, state: LinkState) -> None:
         self.state = state
+        self._inputs_known = False
         self._reading.link_up = False
         for pend in self._pending.values():
             if not pend.done:
@@ -305,6 +307,7 @@ class BoardLinkDriver:
                 r.adc = tuple(AdcSample(c.name, 0, NAN, c.unit) for c in rep.channels)
                 r.link_up = True
                 self.state = LinkState.UP
+                self._inputs_known = False  # until the board's first report: unknown, not 0
                 self._next_heartbeat = now
                 if self._was_up:
                     self.counters.reconnects += 1
@@ -336,6 +339,7 @@ class BoardLinkDriver:
                 r.digital_outputs = sr.digital_outputs
                 r.uptime_ms = sr.uptime_ms
                 r.stamp = now
+                self._inputs_known = True
             elif f.type == MsgType.HEARTBEAT:
                 self._reading.uptime_ms = hl.parse_heartbeat(f.payload)
             elif f.type == MsgType.SERVO_RX:
@@ -346,8 +350,11 @@ class BoardLinkDriver:
 
     # ----- public API -------------------------------------------------------------------------
     def reading(self) -> BoardReading:
-        """A copy of what is known of the board now."""
-        return dataclasses.replace(self._reading, link_up=self.state is LinkState.UP)
+        """A copy of what is known of the board now. ``link_up`` only once the board's first
+        report since the handshake is in: before it the inputs read 0, which is unknown, not a
+        pawl found free (a reconnect in LOCKED looked like a release)."""
+        up = self.state is LinkState.UP and self._inputs_known
+        return dataclasses.replace(self._reading, link_up=up)
 
     def result(self, seq: int) -> tuple[bool, int | None, str]:
         """(done, acknowledged outputs or None, error) of a command from :meth:`submit_outputs`."""
