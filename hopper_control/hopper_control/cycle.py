@@ -719,8 +719,13 @@ class CycleNode(Node):
 
     def _predict_if_needed(self) -> None:
         ctl = self._ctl
-        will_release = ctl.operation in (Operation.HOP, Operation.RELEASE)
-        if will_release and self._prediction is None:
+        # One prediction per run: once it is in, the child is let go even though the run
+        # goes on (a new one would load the kernel again for nothing: 60 MB, 1.2 s of CPU).
+        needs_prediction = (
+            ctl.operation in (Operation.HOP, Operation.RELEASE)
+            and self._prediction_run != ctl.run_id
+        )
+        if needs_prediction and self._prediction is None:
             self._predictor.warm()  # the child loads the kernel while the spring charges
         if ctl.awaiting_prediction and self._prediction is None:
             self._prediction_run = self._ctl.run_id
@@ -733,7 +738,7 @@ class CycleNode(Node):
                 self._mu_d,
             )
         if self._prediction is None:
-            if not will_release and self._predictor.alive:
+            if not needs_prediction and self._predictor.alive:
                 self._predictor.stop()  # the hop is over (or was aborted): let the child go
             return
         if not self._prediction.done():

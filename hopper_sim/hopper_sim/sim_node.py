@@ -64,8 +64,9 @@ from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
 
-#: Frames the timer may run in one callback to catch up with the wall clock; a sim further
-#: behind than this drops the backlog (its achieved factor says so) instead of bursting.
+#: Whole frames of sim time the timer may run in one callback to catch up with the wall clock
+#: (short frames while the screw turns count by their length); a sim further behind than this
+#: drops the backlog (its achieved factor says so) instead of bursting.
 MAX_CATCH_UP_FRAMES = 3
 #: While sim time stands still (a takeoff being computed, the clock held for a paced node) the
 #: last frame's servo/states, board/state and /clock are sent again at this wall-time period:
@@ -220,6 +221,7 @@ class SimNode(Node):
         self._pace_seen_wall_s = time.monotonic()  # start-up counts as a wait for it
         self._pace_waited_s = 0.0  # wall time the clock stood waiting for the paced node
         self._pace_blocked_since: float | None = None
+        self._dropped_steps = 0.0  # backlog given up behind the wall clock (a busy machine)
         if self._paced:
             self.create_subscription(HopperState, str(p.pace_topic), self._on_pace, 10)
 
@@ -233,7 +235,7 @@ class SimNode(Node):
         self._truth_pub = self.create_publisher(Odometry, "sim/ground_truth", 10)
         self.create_subscription(ServoCommands, "servo/commands", self._on_commands, 10)
         frame_wall_s = self._steps_per_frame / self._physics_rate_hz / self._time_scale
-        self.create_timer(frame_wall_s, self._tick)
+        self.frame_timer = self.create_timer(frame_wall_s, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(
             f"ready: {len(self._table.servos)} servos from {self._table.source}, physics "
@@ -283,7 +285,9 @@ class SimNode(Node):
             f"time scale {self._time_scale:g} asked, {self.achieved_time_scale:.2f} achieved "
             f"(wall time waiting: {self._paused_wall_s:.2f} s for takeoffs, "
             f"{self._ahead.hits} of {w.jump_count} computed ahead; "
-            f"{self._pace_waited_s:.2f} s for the paced node)"
+            f"{self._pace_waited_s:.2f} s for the paced node; "
+            f"{self._dropped_steps * self._dt_s:.2f} s of sim time given up behind the wall "
+            "clock)"
         )
 
     def destroy_node(self) -> None:
@@ -304,6 +308,10 @@ class SimNode(Node):
             self._pace_stamp_s, msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         )
         self._pace_seen_wall_s = time.monotonic()
+        if self._pace_blocked_since is not None and self._anchor_wall_s is not None:
+            # The clock stood waiting for this stamp: go on now, not at the next timer tick
+            # (at 50x a tick of 10 ms is half a second of robot time).
+            self._tick()
 
     def _pace_holds(self, now_wall: float) -> bool:
         """True while the paced node is more than pace_lead_s behind (and not timed out)."""
@@ -336,10 +344,12 @@ class SimNode(Node):
             self._heartbeat(now_wall)
             return
         if self._pace_blocked_since is not None:
-            # The paced node caught up: the wait is not made up, pacing restarts from here.
+            # The paced node caught up: the wait is not made up, pacing restarts from here with
+            # the frame it held back due at once.
             if self._anchor_wall_s is not None:  # (the wait before the start is not counted)
                 self._pace_waited_s += now_wall - self._pace_blocked_since
-                self._anchor_wall_s, self._anchor_steps = now_wall, self._steps
+                self._anchor_wall_s = now_wall
+                self._anchor_steps = self._steps + self._next_frame_steps()
             self._pace_blocked_since = None
         if self._anchor_wall_s is None:
             self._anchor_wall_s = self._started_wall_s = now_wall
@@ -356,23 +366,32 @@ class SimNode(Node):
         due = self._anchor_steps + (now_wall - self._anchor_wall_s) * (
             self._time_scale * self._physics_rate_hz
         )
-        for _ in range(MAX_CATCH_UP_FRAMES):
-            if self._steps + self._steps_per_frame > due + 0.5 * self._steps_per_frame:
-                break
-            self._frame()
-            if self._jump is not None or self.finished or self._pace_holds(now_wall):
+        budget = self._steps + MAX_CATCH_UP_FRAMES * self._steps_per_frame
+        while True:
+            n = self._next_frame_steps()
+            if self._steps + n > due + 0.5 * n:
                 return
-        else:
-            if self._steps + self._steps_per_frame <= due:
+            if self._steps + n > budget:
                 # Behind by more than the catch-up allowance: drop the backlog.
+                self._dropped_steps += due - self._steps
                 self._anchor_wall_s, self._anchor_steps = now_wall, self._steps
+                return
+            self._frame()
+            if self._jump is not None or self.finished:
+                return
+            if self._pace_holds(now_wall):
+                self._pace_blocked_since = time.monotonic()  # the stamp wakes it (_on_pace)
+                return
+
+    def _next_frame_steps(self) -> int:
+        """Physics steps the next frame would take (short while the screw turns)."""
+        n = self._steps_per_frame - self._steps % self._steps_per_frame
+        return min(n, self._moving_steps) if self._screw_turning() else n
 
     def _frame(self) -> None:
         """Step to the next frame boundary (or the release, or the end) and publish the frame."""
         world, dt = self._world, self._dt_s
-        end = (self._steps // self._steps_per_frame + 1) * self._steps_per_frame
-        if self._screw_turning():
-            end = min(end, self._steps + self._moving_steps)
+        end = self._steps + self._next_frame_steps()
         if self._duration_steps:
             end = min(end, self._duration_steps)
         inputs = self._inputs

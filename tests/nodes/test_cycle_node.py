@@ -106,6 +106,9 @@ def test_hop_action_runs_the_whole_cycle(
     assert len(sim.world.jumps) == 1
     assert {s.topology_name for s in states} >= {"6R-1P-2G", "4R-1P-1G", "4R-1G", "6R-2G"}
     assert states[-1].phase == HopperState.PHASE_IDLE and states[-1].hop_count == 1
+    # One prediction child per hop, let go once its result is in (not again for the landing).
+    assert _cycle._predictor.started == 1
+    assert not _cycle._predictor.alive
 
 
 def test_release_when_not_armed_and_bad_charge_are_refused(

@@ -228,6 +228,49 @@ def test_the_clock_does_not_run_ahead_of_the_paced_node(
     assert 1.2 - 1e-9 <= sim.sim_time_s <= 1.2 + sim.frame_s + 1e-9
 
 
+def test_the_paced_stamp_itself_lets_the_held_frame_go(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    """Once the clock stands waiting for the paced node, the stamp it waits for releases the
+    next frame at once, not the sim's next timer tick (at 50x a tick is half a second of robot
+    time). With the timer stopped, only the stamps can move the clock here."""
+    sim = make_sim(
+        ros_context,
+        time_scale=20.0,
+        pace_topic="hopper/state",
+        pace_lead_s=0.2,
+        pace_timeout_s=600.0,
+    )
+    probe = Node("probe", context=ros_context)
+    pub = probe.create_publisher(HopperState, "hopper/state", 10)
+    executor.add_node(sim)
+    executor.add_node(probe)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+
+    def stamp(t: float) -> None:
+        state = HopperState()
+        state.header.stamp.sec = int(t)
+        state.header.stamp.nanosec = round((t - int(t)) * 1e9)
+        pub.publish(state)
+
+    lead = 0.2
+    assert sim.frame_s == pytest.approx(lead)
+    stamp(0.0)
+    # The clock runs one lead past the stamp, then stands waiting for the paced node.
+    assert spin_until(executor, lambda: sim.sim_time_s > lead + 1e-9, 10.0)
+    sim.frame_timer.cancel()
+    held = sim.sim_time_s
+    assert held == pytest.approx(2 * lead)
+    for _ in range(5):
+        # A stamp that leaves the clock exactly one lead ahead: one frame, then it waits again.
+        stamp(held - lead + 1e-6)
+        assert spin_until(executor, lambda h=held: sim.sim_time_s > h + 1e-9, 10.0)
+        assert sim.sim_time_s == pytest.approx(held + sim.frame_s)
+        held = sim.sim_time_s
+    assert spin_until(executor, lambda: False, 0.3) is False  # nothing else moves it
+    assert sim.sim_time_s == held
+
+
 def test_the_takeoff_is_computed_ahead_while_armed_and_used_at_the_release(
     ros_context: Context, executor: SingleThreadedExecutor
 ) -> None:
