@@ -17,9 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing
 import os
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -62,7 +61,7 @@ from hopper_core.cycle.persist import (
 from hopper_core.cycle.persist import load as load_record
 from hopper_core.cycle.persist import save as save_record
 from hopper_core.dynamics import HopResult, ballistic
-from hopper_core.dynamics.worker import PredictionWorker
+from hopper_core.dynamics.worker import PredictionWorker, child_pool
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.eventlog import EventLog
 from hopper_core.params import HopperParams, load_params, nut_stroke_m
@@ -1024,7 +1023,7 @@ class CycleNode(Node):
         """
         if self._reachable_range is not None:
             requests.check_range(range_m, self._reachable_range)
-        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        pool = child_pool()
         try:
             charge, interval = await self._await_worker(
                 pool.submit(

@@ -2,8 +2,36 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
 from hopper_core.dynamics.worker import PredictionWorker
 from hopper_core.params import load_params
+
+# A parent that starts a model child, says the child's pid, then is killed with SIGKILL.
+_KILLED_PARENT = textwrap.dedent(
+    """
+    import os, signal, sys
+    from hopper_core.dynamics.worker import PredictionWorker
+    w = PredictionWorker()
+    w.warm()
+    print(w._pool.submit(os.getpid).result(timeout=600), flush=True)
+    sys.stdin.readline()
+    os.kill(os.getpid(), signal.SIGKILL)
+    """
+)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
 
 
 def test_a_prediction_runs_in_a_child_that_is_let_go_afterwards() -> None:
@@ -34,3 +62,28 @@ def test_stop_with_kill_kills_a_child_that_does_not_answer() -> None:
             break
     assert children[0].exitcode == -9  # SIGKILL: a hung prediction is not waited for
     assert not worker.alive
+
+
+def test_the_child_exits_when_its_parent_is_killed() -> None:
+    """A cycle killed with kill -9 mid-hop must not leave its model child (100-180 MB) behind."""
+    parent = subprocess.Popen(
+        [sys.executable, "-c", _KILLED_PARENT],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert parent.stdin is not None and parent.stdout is not None
+    child = int(parent.stdout.readline())
+    try:
+        assert _alive(child)
+        parent.stdin.write("\n")
+        parent.stdin.flush()
+        assert parent.wait(timeout=600) == -signal.SIGKILL
+        # Bounded wait for the orphan watch (it looks every ORPHAN_CHECK_S); not a timing check.
+        deadline = time.monotonic() + 60.0
+        while _alive(child) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(child)
+    finally:
+        if _alive(child):
+            os.kill(child, signal.SIGKILL)

@@ -31,8 +31,6 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from types import FrameType
 
 from hopper_core.cli.realtime import SystemClock
@@ -42,6 +40,7 @@ from hopper_core.devices.firmware import FirmwareBoard
 from hopper_core.devices.pty_server import PtyServer
 from hopper_core.devices.servo_bus import ServoBusEmulator
 from hopper_core.dynamics import HopResult, simulate_hop
+from hopper_core.dynamics.worker import child_pool
 from hopper_core.errors import ConfigError, HopperError
 from hopper_core.params import HopperParams, load_params
 from hopper_core.robot import load_servo_table
@@ -131,7 +130,7 @@ class WireFace:
         # moment the foot leaves the ground). While the robot is locked with the screw at rest
         # the takeoff is computed there ahead: the released robot leaves the ground on time on
         # a loaded machine too (the cycle's takeoff_timeout_s is wall time here).
-        self._pool = ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn"))
+        self._pool = child_pool()
         # The child loads the model's compiled kernel now (from the on-disk cache): the first
         # jump must not spend the cycle's release timeout on it.
         self._pool.submit(simulate_hop_positional, hopper, 0.5, 9.81, 1.1, 0.7).result()

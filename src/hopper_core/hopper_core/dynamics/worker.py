@@ -11,10 +11,50 @@ see ``benchmarks/bench_footprint.py``.
 from __future__ import annotations
 
 import multiprocessing
+import os
+import threading
+from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 
 from hopper_core.dynamics.result import HopResult
 from hopper_core.params import HopperParams
+
+#: How often a model child looks whether its parent is still there, s.
+ORPHAN_CHECK_S = 0.5
+
+
+def _exit_when_orphaned(parent_pid: int) -> None:
+    """(child, daemon thread) Exit once the parent is gone (the child is reparented)."""
+    tick = threading.Event()
+    while not tick.wait(ORPHAN_CHECK_S):
+        if os.getppid() != parent_pid:
+            os._exit(0)
+
+
+def _child_start(parent_pid: int, warm: Callable[[], None] | None) -> None:
+    """(child) The pool's initializer: the orphan watch first, then the caller's warm-up."""
+    threading.Thread(
+        target=_exit_when_orphaned, args=(parent_pid,), name="orphan-watch", daemon=True
+    ).start()
+    if warm is not None:
+        warm()
+
+
+def child_pool(warm: Callable[[], None] | None = None) -> ProcessPoolExecutor:
+    """A one-process pool for the model (spawn: the caller is multi-threaded, fork would copy
+    its locks) whose child exits on its own once the caller's process is gone.
+
+    A pool's child holds both ends of its call queue, so it never sees the parent die: a cycle
+    killed with ``kill -9`` mid-hop used to leave its model child (100-180 MB, the compiled
+    kernel loaded) running for good, one more after every crash. ``warm`` (picklable) runs in
+    the child when it starts.
+    """
+    return ProcessPoolExecutor(
+        max_workers=1,
+        mp_context=multiprocessing.get_context("spawn"),
+        initializer=_child_start,
+        initargs=(os.getpid(), warm),
+    )
 
 
 def _warm() -> None:
@@ -45,9 +85,7 @@ class PredictionWorker:
     def warm(self) -> None:
         """Start the child (idempotent); it loads the kernel while the caller goes on."""
         if self._pool is None:
-            # spawn, not fork: the parent is multi-threaded (rclpy), fork would copy its locks
-            ctx = multiprocessing.get_context("spawn")
-            self._pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_warm)
+            self._pool = child_pool(_warm)
             self.started += 1
             self._pool.submit(int)  # makes the pool spawn its child now
 
