@@ -35,7 +35,11 @@ waits for the slowest consumer it is told of, as the takeoff pause does, and the
 factor says what that cost. Each input change (a frame that ends on one) is also a barrier: the
 clock waits until the paced node has stamped that instant (it saw the change; a flight is
 0.5 s, less than a frame at 50x), or ``pace_event_wait_s`` of wall time. It waits for the first message at start too (the cycle's
-start-up is wall time), for at most ``pace_timeout_s`` of wall time, then runs free.
+start-up is wall time), for at most ``pace_timeout_s`` of wall time, then runs free. The stamp
+the clock waits for releases the held frame at once, in its own callback, not at the next wall
+tick (a tick at 50x is half a second of robot time), and the short frames while the screw turns
+are due by their own length, not a whole frame's: together they took the sim profile at 50x
+asked from 22.9x to 27-31x on a quiet machine (``benchmarks/bench_sim_speed.py``).
 """
 
 from __future__ import annotations
