@@ -38,8 +38,9 @@ clock waits until the paced node has stamped that instant (it saw the change; a 
 start-up is wall time), for at most ``pace_timeout_s`` of wall time, then runs free. The stamp
 the clock waits for releases the held frame at once, in its own callback, not at the next wall
 tick (a tick at 50x is half a second of robot time), and the short frames while the screw turns
-are due by their own length, not a whole frame's: together they took the sim profile at 50x
-asked from 22.9x to 27-31x on a quiet machine (``benchmarks/bench_sim_speed.py``).
+are due by their own length, not a whole frame's. With the cycle's one prediction child per hop,
+that took the sim profile at 50x asked from 22.9x to 26-31x on a quiet machine
+(``benchmarks/bench_sim_speed.py``).
 """
 
 from __future__ import annotations
