@@ -201,16 +201,17 @@ def test_clock_advances_whole_servo_periods_bounded_in_wall_rate(ros_context: Co
     assert fast.frame_s == pytest.approx(0.2)  # ten periods: 250 Hz of wall time
 
 
+def make_paced_sim(ctx: Context) -> SimNode:
+    """20x, frames of 0.2 s, paced by hopper/state with a lead of one frame."""
+    return make_sim(
+        ctx, time_scale=20.0, pace_topic="hopper/state", pace_lead_s=0.2, pace_timeout_s=600.0
+    )
+
+
 def test_the_clock_does_not_run_ahead_of_the_paced_node(
     ros_context: Context, executor: SingleThreadedExecutor
 ) -> None:
-    sim = make_sim(
-        ros_context,
-        time_scale=20.0,
-        pace_topic="hopper/state",
-        pace_lead_s=0.2,
-        pace_timeout_s=600.0,
-    )
+    sim = make_paced_sim(ros_context)
     probe = Node("probe", context=ros_context)
     ticks: list[int] = []
     probe.create_timer(0.01, lambda: ticks.append(1))
@@ -234,13 +235,7 @@ def test_the_paced_stamp_itself_lets_the_held_frame_go(
     """Once the clock stands waiting for the paced node, the stamp it waits for releases the
     next frame at once, not the sim's next timer tick (at 50x a tick is half a second of robot
     time). With the timer stopped, only the stamps can move the clock here."""
-    sim = make_sim(
-        ros_context,
-        time_scale=20.0,
-        pace_topic="hopper/state",
-        pace_lead_s=0.2,
-        pace_timeout_s=600.0,
-    )
+    sim = make_paced_sim(ros_context)
     probe = Node("probe", context=ros_context)
     pub = probe.create_publisher(HopperState, "hopper/state", 10)
     executor.add_node(sim)
