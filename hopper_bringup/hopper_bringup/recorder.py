@@ -95,6 +95,14 @@ def message_definition(type_name: str) -> str:
 ROSBAG2_VERSION = 9
 
 
+#: Messages each subscription holds while the executor is busy (a chunk's fsync on a slow disk):
+#: a reader's KEEP_LAST history overwrites its oldest sample when full, so at ``hopper/state``'s
+#: 100 Hz of wall time with the sim at 4x a depth of 50 loses a message to a 0.5 s stall
+#: (suspected in one CI run: the bag of a one-hop mission had no LANDING state).
+#: Raw CDR, so a full queue of the largest stream is well under a megabyte.
+RECORD_DEPTH = 1000
+
+
 @dataclass
 class TopicStats:
     """What :func:`rosbag2_metadata` needs to know about one channel."""
@@ -410,7 +418,7 @@ class RecorderNode(Node):
                 message_class(type_name),
                 topic,
                 lambda data, t=resolved: self._write(t, data),
-                50,
+                RECORD_DEPTH,
                 raw=True,
             )
 

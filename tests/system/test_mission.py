@@ -3,6 +3,7 @@ the mission's exit status says whether every hop was flown (against a stand-in h
 
 from __future__ import annotations
 
+import itertools
 import signal
 import subprocess
 import sys
@@ -58,6 +59,8 @@ def test_sim_profile_flies_the_mission_and_records_it(tmp_path: Path) -> None:
     assert abs(simulated.range - predicted.range) < 0.1 * predicted.range
     phases = [m.ros_msg.phase for m in read_ros2_messages(str(bag), topics=["/hopper/state"])]
     # RETRACT, CHARGE, LOCKED, RELEASE, TAKEOFF, FLIGHT, LANDING all seen, in this order.
+    seen = [k for k, _ in itertools.groupby(phases)]
+    assert all(p in phases for p in (2, 3, 4, 5, 6, 7, 8)), (seen, text[-3000:])
     firsts = [phases.index(p) for p in (2, 3, 4, 5, 6, 7, 8)]
     assert firsts == sorted(firsts)
 
