@@ -451,6 +451,11 @@ class RecorderNode(Node):
             self._bag.close()
             self._stream.close()
 
+    @property
+    def recorded(self) -> int:
+        """Messages written so far."""
+        return 0 if self._bag is None else self._bag.count
+
     def summary(self) -> str:
         if self._bag is None:
             return "nothing recorded"

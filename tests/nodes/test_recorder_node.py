@@ -16,8 +16,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
-from hopper_bringup.recorder import McapBag, RecorderNode, recover, recover_main
-from hopper_msgs.msg import ServoStates
+from hopper_bringup.recorder import RECORD_DEPTH, McapBag, RecorderNode, recover, recover_main
+from hopper_msgs.msg import HopperState, ServoStates
 from hopper_sim.sim_node import SimNode
 
 
@@ -103,6 +103,36 @@ def _write_bag(path: Path, n: int, per_chunk: int) -> list[bytes]:
 
 def _stamps(decoded: list[tuple[int, ServoStates]]) -> list[int]:
     return [m.header.stamp.sec for _, m in decoded]
+
+
+def test_a_busy_recorder_loses_no_message_of_a_burst(
+    ros_context: Context, executor: SingleThreadedExecutor, tmp_path: Path
+) -> None:
+    """While the recorder's executor is busy (a chunk's fsync on a slow disk) its subscriptions
+    hold what arrives: a burst of 600 states, 6 s of hopper/state at the sim's 4x, all land."""
+    burst = 600
+    assert burst <= RECORD_DEPTH
+    recorder = RecorderNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("output_dir", value=str(tmp_path)),
+            Parameter("topics", value=["hopper/state"]),
+            Parameter("types", value=["hopper_msgs/msg/HopperState"]),
+        ],
+    )
+    probe = Node("probe", context=ros_context)
+    pub = probe.create_publisher(HopperState, "hopper/state", burst)
+    own = SingleThreadedExecutor(context=ros_context)  # the recorder's, not spun in the burst
+    own.add_node(recorder)
+    executor.add_node(probe)
+    assert spin_until(executor, lambda: pub.get_subscription_count() > 0, 10.0)
+    for n in range(burst):
+        pub.publish(HopperState(hop_count=n))
+    assert spin_until(own, lambda: recorder.recorded >= burst, 30.0), recorder.recorded
+    own.shutdown()
+    recorder.close()
+    hops = [m.hop_count for _, m in read_mcap_ros2(recorder.path, "/hopper/state")]
+    assert hops == list(range(burst))
 
 
 @pytest.mark.parametrize("keep", [0.35, 0.6, 0.9])
