@@ -8,14 +8,19 @@ same-run baseline. After a warm-up it samples the process with psutil: peak RSS 
 (% of one core) over the window. Then the cost of one takeoff prediction in its child process
 (:class:`hopper_core.dynamics.worker.PredictionWorker`): spawn to result, and the child's RSS.
 
+Each executor runs with ``auth.required`` true (as the stack ships: development keys, every
+stream signed and checked) and false (nothing signed or checked), in the same run (issue 23
+item 5; ``--auth on,off``).
+
 Goals (issue 10): at most 100 MB RSS and 10 % of one core, composed, at steady state.
-Usage: python benchmarks/bench_footprint.py [--warmup S] [--window S]
+Usage: python benchmarks/bench_footprint.py [--warmup S] [--window S] [--auth on,off]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import secrets
 import subprocess
 import sys
 import tempfile
@@ -26,12 +31,13 @@ from pathlib import Path
 import psutil
 from _procs import stop
 
+from hopper_core.auth.receiver import AUTH_DIR_ENV, provision_dev
 from hopper_ros.runner import EXECUTORS
 
 PROFILE = """\
 description: the onboard nodes against the emulators (footprint benchmark)
 use_sim_time: false
-parameter_files: [common.yaml, servo_driver.yaml, board_link.yaml, emulated.yaml]
+parameter_files: [common.yaml, servo_driver.yaml, board_link.yaml, emulated.yaml, {auth_file}]
 processes:
   - name: servo_bus_emulator
     command: [hopper-emulate, servo-bus, --link, "{run_dir}/servo"]
@@ -129,20 +135,35 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--warmup", type=float, default=10.0, help="s before sampling")
     ap.add_argument("--window", type=float, default=15.0, help="s sampled")
+    ap.add_argument("--auth", default="on,off", help="auth.required on and/or off, in this run")
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory() as d:
-        profile = Path(d) / "onboard.yaml"
-        profile.write_text(PROFILE)
-        rss_b, cpu_b = bare(args.warmup, args.window)
-        print(f"bare rclpy node          : {rss_b:6.1f} MB RSS, {cpu_b:5.1f} % of a core")
-        for executor in EXECUTORS:
-            rss, cpu = composed(profile, executor, args.warmup, args.window)
-            print(
-                f"onboard composed, {executor:6s} : {rss:6.1f} MB RSS ({rss / rss_b:.2f}x bare), "
-                f"{cpu:5.1f} % of a core   goal <= 100 MB, <= 10 %: "
-                f"{'met' if rss <= 100 and cpu <= 10 else 'NOT met'}"
+        keys = Path(d) / "auth"
+        provision_dev(keys, time.time(), secrets.token_bytes)
+        os.environ[AUTH_DIR_ENV] = str(keys)  # the launcher's nodes read it
+        nodes = ("servo_driver", "board_link", "cycle", "power_monitor", "monitor")
+        profiles = {}
+        for auth in args.auth.split(","):
+            overlay = Path(d) / f"auth-{auth}.yaml"
+            overlay.write_text(
+                "".join(
+                    f"/**/{n}:\n  ros__parameters:\n    auth:\n      required: {auth == 'on'}\n"
+                    for n in nodes
+                )
             )
+            profiles[auth] = Path(d) / f"onboard-{auth}.yaml"
+            profiles[auth].write_text(PROFILE.replace("{auth_file}", str(overlay)))
+        rss_b, cpu_b = bare(args.warmup, args.window)
+        print(f"bare rclpy node                   : {rss_b:6.1f} MB RSS, {cpu_b:5.1f} % of a core")
+        for executor in EXECUTORS:
+            for auth, profile in profiles.items():
+                rss, cpu = composed(profile, executor, args.warmup, args.window)
+                print(
+                    f"onboard composed, {executor:6s} auth {auth:>3}: {rss:6.1f} MB RSS "
+                    f"({rss / rss_b:.2f}x bare), {cpu:5.1f} % of a core   goal <= 100 MB, "
+                    f"<= 10 %: {'met' if rss <= 100 and cpu <= 10 else 'NOT met'}"
+                )
     cold, warm, rss_c = prediction()
     print(
         f"takeoff prediction in a child: {cold:.2f} s cold (spawn, kernel from cache, one hop), "

@@ -8,14 +8,22 @@ the same machine in the same run. Prints p50/p99 of both and their ratio, for th
 each executor (``--executors``, default both: rclpy's SingleThreadedExecutor and the
 EventsExecutor, the stack's default).
 
+With ``--auth on,off`` (the default: both, in the same run) the stack runs once with
+authorisation as it ships (every teleop command signed with a development operator key, checked
+by the cycle; the cycle's servo/commands signed, checked by the sim; the sim's streams signed,
+checked by the cycle) and once with ``auth.required: false`` on every node (nothing signed or
+checked), issue 23 item 5.
+
 Goal (issue 10): teleop to servo command p99 <= 10 ms at 1x.
 Usage: python benchmarks/bench_teleop_latency.py [--samples N] [--executors events,single]
+       [--auth on,off]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import secrets
 import subprocess
 import sys
 import tempfile
@@ -30,13 +38,16 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 
 from hopper_core import names
+from hopper_core.auth import Signer
+from hopper_core.auth.receiver import AUTH_DIR_ENV, provision_dev, signer_for
 from hopper_msgs.msg import HopperState, ServoCommands, TeleopCommand
 from hopper_ros import qos
+from hopper_ros.auth import sign_into
 
 PROFILE = """\
 description: teleop latency benchmark (sim at 1x, cycle, no mission)
 use_sim_time: true
-parameter_files: [common.yaml, sim.yaml]
+parameter_files: [common.yaml, sim.yaml, {auth_file}]
 parameters:
   sim_node.time_scale: "1.0"
   cycle.state_file: "{run_dir}/cycle_state.json"
@@ -84,6 +95,7 @@ class Bench(Node):
         )
         self.create_subscription(Header, "bench/echo_out", self._echo, 10)
         self.seq = 0
+        self.signer: Signer | None = None  # None: auth off
 
     def _commands(self, msg: ServoCommands) -> None:
         for c in msg.commands:
@@ -102,6 +114,8 @@ class Bench(Node):
         m.heading, m.deadman = heading, True
         m.header.stamp = self.get_clock().now().to_msg()
         m.header.frame_id = "bench"
+        if self.signer is not None:
+            sign_into(self.signer, names.TELEOP, m)
         self.teleop.publish(m)
 
 
@@ -135,11 +149,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--samples", type=int, default=100)
     ap.add_argument("--executors", default="events,single", help="the cycle's, comma separated")
+    ap.add_argument("--auth", default="on,off", help="auth.required on and/or off, in this run")
     args = ap.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     with tempfile.TemporaryDirectory() as d:
-        profile = Path(d) / "teleop.yaml"
-        profile.write_text(PROFILE)
+        keys = Path(d) / "auth"
+        provision_dev(keys, time.time(), secrets.token_bytes)
+        os.environ[AUTH_DIR_ENV] = str(keys)  # the launcher's nodes read it
+        profiles = {}
+        for auth in args.auth.split(","):
+            overlay = Path(d) / f"auth-{auth}.yaml"
+            overlay.write_text(
+                "".join(
+                    f"/**/{n}:\n  ros__parameters:\n    auth:\n      required: {auth == 'on'}\n"
+                    for n in ("sim_node", "cycle")
+                )
+            )
+            profiles[auth] = Path(d) / f"teleop-{auth}.yaml"
+            profiles[auth].write_text(PROFILE.replace("{auth_file}", str(overlay)))
         echo = subprocess.Popen([sys.executable, "-c", ECHO])
         rclpy.init()
         node = Bench()
@@ -158,30 +185,37 @@ def main() -> None:
                 f"n={len(echo_lat)}"
             )
             for executor in args.executors.split(","):
-                launcher = subprocess.Popen(
-                    [
-                        sys.executable,
-                        "-m",
-                        "hopper_bringup.launcher",
-                        "--profile",
-                        str(profile),
-                        "--executor",
-                        executor,
-                    ],
-                    stdout=subprocess.DEVNULL,
-                    stderr=subprocess.DEVNULL,
-                )
-                try:
-                    teleop_lat = measure(node, args.samples)
-                finally:
-                    stop(launcher)
-                node.phase = -1
-                te50, te99 = percentile(teleop_lat, 50), percentile(teleop_lat, 99)
-                print(
-                    f"teleop -> servo/commands {executor:>6}: p50 {te50:6.2f} ms, p99 "
-                    f"{te99:6.2f} ms, n={len(teleop_lat)}; ratio p99 {te99 / ec99:.2f}x echo; "
-                    f"goal p99 <= 10 ms: {'met' if te99 <= 10.0 else 'NOT met'}"
-                )
+                for auth, profile in profiles.items():
+                    node.signer = (
+                        signer_for(keys / "teleop.yaml", None, "/", time.time)
+                        if auth == "on"
+                        else None
+                    )
+                    launcher = subprocess.Popen(
+                        [
+                            sys.executable,
+                            "-m",
+                            "hopper_bringup.launcher",
+                            "--profile",
+                            str(profile),
+                            "--executor",
+                            executor,
+                        ],
+                        stdout=subprocess.DEVNULL,
+                        stderr=subprocess.DEVNULL,
+                    )
+                    try:
+                        teleop_lat = measure(node, args.samples)
+                    finally:
+                        stop(launcher)
+                    node.phase = -1
+                    te50, te99 = percentile(teleop_lat, 50), percentile(teleop_lat, 99)
+                    print(
+                        f"teleop -> servo/commands {executor:>6} auth {auth:>3}: p50 {te50:6.2f} "
+                        f"ms, p99 {te99:6.2f} ms, n={len(teleop_lat)}; ratio p99 "
+                        f"{te99 / ec99:.2f}x echo; goal p99 <= 10 ms: "
+                        f"{'met' if te99 <= 10.0 else 'NOT met'}"
+                    )
         finally:
             node.destroy_node()
             rclpy.try_shutdown()

@@ -5,6 +5,7 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(rcl_interfaces REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ServoState.msg"
@@ -30,8 +31,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/ClearServoErrors.srv"
   "srv/SetBoardOutputs.srv"
   "srv/Hibernate.srv"
+  "srv/SetLiveParameters.srv"
   "action/Hop.action"
-  DEPENDENCIES builtin_interfaces std_msgs
+  DEPENDENCIES builtin_interfaces rcl_interfaces std_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -30,6 +30,9 @@ else
   echo "run: another stack of this checkout is up (on domain $(cat "$stack_dir/domain" 2>/dev/null || echo '?')); this one is on $ROS_DOMAIN_ID"
 fi
 echo "run: in a second shell: $second"
+# Development keys (docs/authorisation.md): the nodes check and sign with them and the hopper
+# command of a second shell signs with its operator key (env.sh names the directory).
+python -m hopper_tools.cli keys dev --dir "$HOPPER_AUTH_DIR" | sed 's/^/run: /'
 cd "$ROOT"
 echo "run: face $face"
 if [ "$hops" = "0" ]; then

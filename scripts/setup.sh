@@ -105,6 +105,9 @@ source "$ROOT/install/setup.bash"
 export ROS_AUTOMATIC_DISCOVERY_RANGE="\${HOPPER_DISCOVERY_RANGE:-LOCALHOST}"
 export HOPPER_CHECKOUT_DOMAIN=$domain_default
 export HOPPER_STACK_DIR="\${HOPPER_STACK_DIR:-$ROOT/.hopper-stack}"
+# The development keys \`make run\` creates there (docs/authorisation.md): the stack's nodes
+# and the hopper command sign and check with them. A robot sets its own key files instead.
+export HOPPER_AUTH_DIR="\${HOPPER_AUTH_DIR:-\$HOPPER_STACK_DIR/auth}"
 _hopper_running="\$(cat "\$HOPPER_STACK_DIR/domain" 2>/dev/null || true)"
 case "\$_hopper_running" in ''|*[!0-9]*) _hopper_running="" ;; esac
 if [ -n "\${HOPPER_DOMAIN_ID:-}" ]; then

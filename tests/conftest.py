@@ -6,9 +6,14 @@ before anything imports rclpy, so tests never hear (or talk to) another run or t
 
 from __future__ import annotations
 
+import atexit
 import faulthandler
 import os
+import secrets
+import shutil
 import sys
+import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,6 +32,16 @@ os.environ["ROS_DOMAIN_ID"] = os.environ["HOPPER_TEST_DOMAIN_ID"]
 os.environ.pop("ROS_STATIC_PEERS", None)
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# The run's development keys (docs/authorisation.md): every node of a test, in this process or
+# one it starts, checks and signs with them; tests sign what they send with tests/_auth.py.
+_auth_dir = tempfile.mkdtemp(prefix="hopper-test-auth-")
+atexit.register(shutil.rmtree, _auth_dir, ignore_errors=True)
+os.environ["HOPPER_AUTH_DIR"] = _auth_dir
+os.environ.pop("HOPPER_KEY", None)
+from hopper_core.auth.receiver import provision_dev  # noqa: E402
+
+provision_dev(_auth_dir, time.time(), secrets.token_bytes)
 
 
 def pytest_collection_modifyitems(items: list[Any]) -> None:

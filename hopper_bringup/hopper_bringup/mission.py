@@ -29,11 +29,13 @@ from rclpy.action import ActionClient
 from rclpy.clock import Clock, ClockType
 
 from hopper_core import names
+from hopper_core.auth.receiver import KEY_ENV
 from hopper_core.config import check, param
 from hopper_core.errors import ConfigError
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import EnergyBudget, ErrorCode, HopperState, TakeoffReport
 from hopper_ros import qos
+from hopper_ros.auth import NodeAuth
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
@@ -98,6 +100,9 @@ class MissionNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("mission", **kwargs)
         c = declare_config(self, MissionConfig)
+        # Its goals are signed with its own key (auth.key_file, else HOPPER_KEY, else the
+        # development mission key): the cycle refuses an unsigned one.
+        self._auth = NodeAuth(self, signs=True, checks=False, key_env=KEY_ENV)
         headings, charges = list(c.headings), list(c.charge_levels)
         self._server_timeout_s = c.server_timeout_s
         self._energy_wait_max_s = c.energy_wait_max_s
@@ -248,8 +253,9 @@ class MissionNode(Node):
         self._feedback_phase = -1
         self._waited_s = 0.0  # the server timeout counts the wait before each hop afresh
         self._hop_started_s = self._steady.now().nanoseconds * 1e-9
+        goal = Hop.Goal(heading=float(heading), charge_level=float(charge))
         future = self._client.send_goal_async(
-            Hop.Goal(heading=float(heading), charge_level=float(charge)),
+            self._auth.sign(names.HOP_ACTION, goal),
             feedback_callback=self._on_feedback,
         )
         future.add_done_callback(self._on_goal_response)

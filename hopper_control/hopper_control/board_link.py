@@ -45,6 +45,7 @@ from hopper_core.robot import BoardReading, WakeSettings
 from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import BoardState, ErrorCode
 from hopper_msgs.srv import Hibernate, SetBoardOutputs
+from hopper_ros.auth import OPERATOR_OR_NODE
 from hopper_ros.convert import board_state
 from hopper_ros.hardware_node import HardwareNode, HardwareNodeConfig
 from hopper_ros.parameters import declare_config_parameters, declared_config
@@ -96,6 +97,7 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
         self._state_pub: Any = None
         super().__init__("board_link", BoardLinkNodeConfig, **kwargs)
         declare_config_parameters(self, LinkSettings)
+        self.auth.gate_parameters()  # after the last declaration
 
     # ----- the hardware node's parts ------------------------------------------------------------
     def build(self, clock: SystemClock) -> tuple[BoardLinkDriver, HardwareWorker]:
@@ -207,12 +209,16 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
         msg.timeouts = c.timeouts & 0xFFFFFFFF
         msg.retries = c.retries & 0xFFFFFFFF
         msg.reconnects = c.reconnects & 0xFFFFFFFF
-        pub.publish(msg)
+        pub.publish(self.auth.sign(names.BOARD_STATE, msg))
 
     # ----- ROS callback: enqueue and wait (bounded) in its own group -------------------------
     async def _on_set_outputs(
         self, req: SetBoardOutputs.Request, res: SetBoardOutputs.Response
     ) -> Any:
+        refused = self.auth.refuse_request(names.BOARD_SET_OUTPUTS, req, OPERATOR_OR_NODE)
+        if refused is not None:  # nothing queued on the worker
+            res.error_code, res.error_msg = int(refused.code), str(refused)
+            return res
         driver, worker = self._driver, self._worker
         if not self._active or driver is None or worker is None:
             res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, "board_link is not active"
@@ -240,6 +246,10 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
         return res
 
     async def _on_hibernate(self, req: Hibernate.Request, res: Hibernate.Response) -> Any:
+        refused = self.auth.refuse_request(names.BOARD_HIBERNATE, req, OPERATOR_OR_NODE)
+        if refused is not None:
+            res.error_code, res.error_msg = int(refused.code), str(refused)
+            return res
         driver, worker = self._driver, self._worker
         if not self._active or driver is None or worker is None:
             res.error_code, res.error_msg = ErrorCode.HARDWARE_FAULT, "board_link is not active"
@@ -299,6 +309,7 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
                 "nacks": c.nacks,
                 "hibernation_acknowledged": driver.cut_due is not None,
                 "round_trip_ms": f"{r.round_trip_time * 1e3:.3f}",
+                **self.auth.diagnostic_values()[1],
             }.items()
         ]
         array = DiagnosticArray()

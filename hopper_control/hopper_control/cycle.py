@@ -9,6 +9,13 @@ the ``hopper/hop`` action, the ``hopper/*`` services, ``hopper/state`` (20 Hz an
 ``hopper/takeoff``, ``odom``, ``hopper/path``, ``servo/commands``, ``diagnostics``; in:
 ``board/state``, ``servo/states``, ``teleop/command``, ``power/budget``. Services and the action
 are coroutines (hopper_ros.coro, hopper_ros.steps): no callback blocks, no task polls.
+
+Authorisation (docs/authorisation.md): every goal, service request and teleop command must be
+signed by an operator key, every servo/states, board/state and power/budget message by a node key
+(hopper_ros.auth.NodeAuth, the checks in hopper_core.auth); a refusal answers UNAUTHORIZED or
+drops the message, so nothing an unsigned message asks is done. What the cycle sends the driver
+(servo/commands) it signs with its own key. A hop cannot be cancelled (action_msgs/CancelGoal has
+no room for a signature): ``hopper/abort`` stops it.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import PublisherEventCallbacks
 
 from hopper_core import names
+from hopper_core.auth import AuthError
 from hopper_core.cycle import CycleConfig, Operation, Outcome
 from hopper_core.cycle.persist import save as save_record
 from hopper_core.cycle.supervisor import (
@@ -54,6 +62,7 @@ from hopper_msgs.msg import (
 )
 from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight, Steer
 from hopper_ros import coro
+from hopper_ros.auth import NODE, OPERATOR, NodeAuth
 from hopper_ros.convert import (
     board_reading_or_why,
     servo_commands,
@@ -106,6 +115,7 @@ class CycleNode(Node):
         self._wake = coro.Broadcast()  # at a phase change, an outcome and at 2 Hz
         self._steps = StepDriver(self._begin, self._t, self._wake)
         self._hop_goal: ServerGoalHandle | None = None
+        self._auth = NodeAuth(self, signs=True, on_refusal=self._auth_refused)
 
         self.subscribe(BoardState, names.BOARD_STATE, self._on_board)
         self.subscribe(ServoStates, names.SERVO_STATES, self._on_servos)
@@ -156,6 +166,7 @@ class CycleNode(Node):
         self._startup_timer = self.create_timer(0.5, self._start_up_status, clock=self._steady)
         self.create_timer(1.0, self._publish_diagnostics)
         self.create_timer(0.5, self._wake.wake)  # Hop feedback at least at 2 Hz
+        self._auth.gate_parameters()  # after the last declaration
 
     # ----- time and effects ---------------------------------------------------------------
     def _t(self) -> Clocks:
@@ -201,18 +212,41 @@ class CycleNode(Node):
         self.retime(self._tick_timer, sup.tick_period_s)
 
     # ----- inputs -------------------------------------------------------------------------
+    def _auth_refused(self, interface: str, e: AuthError) -> None:
+        fields = {"interface": interface, "check": e.check.value}
+        self._events.write("refusal", self._t().steady_s, (int(e.code), str(e)), fields)
+
+    def _refused(self, interface: str, request: Any, response: Any) -> bool:
+        """True (and ``response`` filled: UNAUTHORIZED, the phase) if ``request`` is not
+        signed by an operator's key for ``interface``."""
+        e = self._auth.refuse_request(interface, request, OPERATOR)
+        if e is None:
+            return False
+        response.error_code, response.error_msg = int(e.code), str(e)
+        if hasattr(response, "phase"):
+            response.phase = int(self.supervisor.ctl.phase)
+        return True
+
     def _on_board(self, msg: BoardState) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
+            return  # a stranger's board/state latches nothing: the freshness runs on ours
         self.supervisor.on_board(board_reading_or_why(msg), self._t())
         self._apply()
 
     def _on_servos(self, msg: ServoStates) -> None:
+        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE) is not None:
+            return
         self.supervisor.on_servos([servo_reading(s) for s in msg.servos], self._t())
         self._apply()
 
     def _on_budget(self, m: EnergyBudget) -> None:
+        if self._auth.refuse_stream(names.BUDGET, m, NODE) is not None:
+            return
         self.supervisor.on_budget(bool(m.hop_allowed), self._t(), m.reason, m.time_to_next_hop)
 
     def _on_teleop(self, msg: TeleopCommand) -> None:
+        if self._auth.refuse_stream(names.TELEOP, msg, OPERATOR) is not None:
+            return  # refreshes no deadman and no teleop timeout
         self.supervisor.on_teleop(teleop_input(msg), self._t())
         self._apply()
 
@@ -241,7 +275,8 @@ class CycleNode(Node):
     def _publish_setpoints(self, setpoints: list[Any]) -> None:
         if setpoints:
             stamp = self.get_clock().now().to_msg()
-            self._commands_pub.publish(servo_commands(setpoints, stamp))
+            msg = servo_commands(setpoints, stamp)
+            self._commands_pub.publish(self._auth.sign(names.SERVO_COMMANDS, msg))
 
     # ----- requests -----------------------------------------------------------------------
     def _begin(
@@ -258,6 +293,10 @@ class CycleNode(Node):
     async def _srv_charge(
         self, request: Charge.Request, response: Charge.Response
     ) -> Charge.Response:
+        if self._refused(names.CYCLE_SERVICES["charge"], request, response):
+            response.charge_level = self.supervisor.ctl.charge_level
+            response.spring_energy = self.supervisor.spring_energy_j()
+            return response
         charge = self.supervisor.charge_run(request.charge_level, self._t())
         self._apply()
         result = await self._steps.run(charge)
@@ -267,8 +306,10 @@ class CycleNode(Node):
         return response
 
     async def _srv_release(
-        self, _request: Release.Request, response: Release.Response
+        self, request: Release.Request, response: Release.Response
     ) -> Release.Response:
+        if self._refused(names.CYCLE_SERVICES["release"], request, response):
+            return response
         before = self.supervisor.last_prediction
         response.error_code, response.error_msg = await self._steps.operate(Operation.RELEASE)
         p = self.supervisor.last_prediction
@@ -277,9 +318,13 @@ class CycleNode(Node):
         return response
 
     def _srv_abort(self, request: Abort.Request, response: Abort.Response) -> Abort.Response:
+        if self._refused(names.CYCLE_SERVICES["abort"], request, response):
+            return response
         return self._answered(response, self.supervisor.abort(request.reason, self._t()))
 
-    def _srv_reset(self, _request: Reset.Request, response: Reset.Response) -> Reset.Response:
+    def _srv_reset(self, request: Reset.Request, response: Reset.Response) -> Reset.Response:
+        if self._refused(names.CYCLE_SERVICES["reset"], request, response):
+            return response
         return self._answered(response, self.supervisor.reset(self._t()))
 
     def _answered(self, response: Any, answer: Any) -> Any:
@@ -290,20 +335,29 @@ class CycleNode(Node):
         return response
 
     async def _srv_discharge(
-        self, _request: Discharge.Request, response: Discharge.Response
+        self, request: Discharge.Request, response: Discharge.Response
     ) -> Discharge.Response:
+        if self._refused(names.CYCLE_SERVICES["discharge"], request, response):
+            response.spring_energy = self.supervisor.spring_energy_j()
+            return response
         response.error_code, response.error_msg = await self._steps.operate(Operation.DISCHARGE)
         response.spring_energy = self.supervisor.spring_energy_j()
         return response
 
     async def _srv_self_right(
-        self, _request: SelfRight.Request, response: SelfRight.Response
+        self, request: SelfRight.Request, response: SelfRight.Response
     ) -> SelfRight.Response:
+        if self._refused(names.CYCLE_SERVICES["self_right"], request, response):
+            response.upright = self.supervisor.upright(self._t())
+            return response
         response.error_code, response.error_msg = await self._steps.operate(Operation.SELF_RIGHT)
         response.upright = self.supervisor.upright(self._t())
         return response
 
     async def _srv_steer(self, request: Steer.Request, response: Steer.Response) -> Steer.Response:
+        if self._refused(names.CYCLE_SERVICES["steer"], request, response):
+            response.heading = self.supervisor.ctl.heading_rad
+            return response
         heading = self.supervisor.check_steer(request.heading, self._t())
         self._apply()
         if not isinstance(heading, float):
@@ -317,7 +371,11 @@ class CycleNode(Node):
 
     # ----- the hop action -----------------------------------------------------------------
     def _on_hop_cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
-        """Cancel = abort, except while the jump is under way (nothing can stop it then)."""
+        """Cancel = abort, except while the jump is under way (nothing can stop it then). With
+        auth required a cancel is refused: action_msgs/CancelGoal carries no signature (the
+        signed ``hopper/abort`` stops a hop)."""
+        if self._auth.required:
+            return CancelResponse.REJECT
         if goal_handle is not self._hop_goal:
             return CancelResponse.ACCEPT  # not driving the cycle now: the goal ends itself
         accepted = self.supervisor.cancel_goal(self._t())
@@ -327,6 +385,18 @@ class CycleNode(Node):
     async def _execute_hop(self, goal_handle: ServerGoalHandle) -> Hop.Result:
         goal = goal_handle.request
         sup = self.supervisor
+        refused = self._auth.refuse_request(names.HOP_ACTION, goal, OPERATOR)
+        if refused is not None:  # before the supervisor sees it: no running hop is touched
+            now = sup.result(int(refused.code), str(refused), self._t())
+            goal_handle.abort()
+            return hop_result(
+                HopResultView(
+                    int(refused.code),
+                    str(refused),
+                    spring_held=now.spring_held,
+                    held_charge_level=now.held_charge_level,
+                )
+            )
         try:
             run_ = sup.hop_goal(goal.heading, goal.target, goal.charge_level, goal.range, self._t())
             self._apply()
@@ -383,6 +453,10 @@ class CycleNode(Node):
 
     def _publish_diagnostics(self) -> None:
         level, message, values = self.supervisor.diagnostics()
+        auth_level, auth_values = self._auth.diagnostic_values()
+        values = [*values, *auth_values.items()]
+        if auth_level != "ok" and level == "ok":
+            level, message = auth_level, f"{message}; {auth_values.get('auth last refusal', '')}"
         stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(
             diagnostics(f"{self.get_name()}: cycle", level, message, values, stamp)
@@ -390,6 +464,7 @@ class CycleNode(Node):
 
     def destroy_node(self) -> None:
         self._predictor.stop()
+        self._auth.close()
         self._events.close()  # the last event lines are on disk first
         super().destroy_node()
 

@@ -26,6 +26,7 @@ from hopper_core.robot import load_servo_table
 from hopper_core.robot.plausibility import Verdict, check_board, check_servo_readings
 from hopper_msgs.msg import BoardState, ServoStates
 from hopper_ros import qos
+from hopper_ros.auth import NODE, NodeAuth
 from hopper_ros.convert import board_reading, servo_reading
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
@@ -96,6 +97,9 @@ class MonitorNode(Node):
             DiagnosticArray, names.DIAGNOSTICS, qos.of(names.DIAGNOSTICS)
         )
         self.create_timer(period, self._publish_diagnostics, clock=self._steady)
+        # A stranger's stream is dropped before it counts: neither health nor rate is his.
+        self._auth = NodeAuth(self)
+        self._auth.gate_parameters()  # after the last declaration
 
     def _now_s(self) -> float:
         return self._steady.now().nanoseconds * 1e-9
@@ -108,6 +112,8 @@ class MonitorNode(Node):
             health.rejected(self._now_s(), verdict.reason)
 
     def _on_servo_states(self, msg: ServoStates) -> None:
+        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE) is not None:
+            return
         try:
             verdict = check_servo_readings(self._table, [servo_reading(s) for s in msg.servos])
         except (HopperError, ValueError, OverflowError) as e:
@@ -115,6 +121,8 @@ class MonitorNode(Node):
         self._record(names.SERVO_STATES, verdict)
 
     def _on_board_state(self, msg: BoardState) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
+            return
         try:
             verdict = check_board(board_reading(msg))
         except (HopperError, ValueError, OverflowError) as e:
@@ -141,6 +149,7 @@ class MonitorNode(Node):
                 KeyValue(key="age_s", value=f"{report.age_s:.3f}"),
                 KeyValue(key="dropped", value=str(report.dropped)),
                 KeyValue(key="last_drop_reason", value=report.last_reason),
+                *(KeyValue(key=k, value=v) for k, v in self._auth.diagnostic_values()[1].items()),
             ]
             array.status.append(status)
         self._diagnostics.publish(array)

@@ -55,6 +55,7 @@ from hopper_core.power.persist import save as save_record
 from hopper_core.power.spring import SpringEnergyCurve
 from hopper_msgs.msg import BoardState, EnergyBudget, HopperState, SolarState
 from hopper_ros import qos
+from hopper_ros.auth import NODE, NodeAuth
 from hopper_ros.convert import board_reading
 from hopper_ros.durable import BackgroundWriter
 from hopper_ros.node import Node
@@ -153,6 +154,10 @@ class PowerMonitorNode(Node):
             DiagnosticArray, names.DIAGNOSTICS, qos.of(names.DIAGNOSTICS)
         )
         self.create_timer(1.0 / rate, self._publish)
+        # board/state checked (a stranger's feeds no charge estimate), power/budget signed (the
+        # cycle gates the hop on it); its parameters change only through a signed request.
+        self._auth = NodeAuth(self, signs=True)
+        self._auth.gate_parameters()  # after the last declaration
 
     def _restore(self) -> None:
         try:
@@ -199,6 +204,8 @@ class PowerMonitorNode(Node):
         self._restored = text
 
     def _on_board_state(self, msg: BoardState) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
+            return
         try:
             reading = board_reading(msg)
         except (HopperError, ValueError, OverflowError) as e:
@@ -317,7 +324,7 @@ class PowerMonitorNode(Node):
                 reason=verdict.reason if verdict else self._gate_error,
             )
             out.header.stamp = now
-            self._budget_pub.publish(out)
+            self._budget_pub.publish(self._auth.sign(names.BUDGET, out))
         status = DiagnosticStatus(
             level=bytes([int(est.level)]),  # hopper_core.health.Level = DiagnosticStatus levels
             name=f"{self.get_name()}: battery",
@@ -330,6 +337,7 @@ class PowerMonitorNode(Node):
                 KeyValue(key="dropped_in_a_row", value=str(est.consecutive_dropped)),
                 KeyValue(key="last_drop_reason", value=est.last_reason),
                 KeyValue(key="harvest_total", value=self._restored),
+                *(KeyValue(key=k, value=v) for k, v in self._auth.diagnostic_values()[1].items()),
             ],
         )
         array = DiagnosticArray(status=[status, self._energy_status()])
@@ -377,6 +385,7 @@ class PowerMonitorNode(Node):
             path = self._state_file
             self._writer.submit("power state write", lambda: save_record(path, record))
         self._writer.drain()
+        self._auth.close()
         super().destroy_node()
 
     def summary(self) -> str:

@@ -42,6 +42,7 @@ from hopper_core.transport import SerialTransport
 from hopper_msgs.msg import ErrorCode, ServoCommands, ServoState, ServoStates
 from hopper_msgs.srv import ClearServoErrors, SetServoTorque
 from hopper_ros import qos
+from hopper_ros.auth import NODE, OPERATOR_OR_NODE
 from hopper_ros.convert import servo_state, setpoint
 from hopper_ros.hardware_node import HardwareNode, HardwareNodeConfig
 from hopper_ros.parameters import declare_config_parameters, declared_config
@@ -93,6 +94,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         self._rest_slower = False
         super().__init__("servo_driver", ServoDriverNodeConfig, **kwargs)
         declare_config_parameters(self, BusSettings)
+        self.auth.gate_parameters()  # after the last declaration
 
     # ----- the hardware node's parts ------------------------------------------------------------
     def build(self, clock: SystemClock) -> tuple[ServoBusDriver, HardwareWorker]:
@@ -206,13 +208,17 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         msg.header.stamp = self.get_clock().now().to_msg()
         msg.header.frame_id = self.node_config.frame_id
         msg.servos = [self._state_msg(r) for r in driver.states]
-        pub.publish(msg)
+        pub.publish(self.auth.sign(names.SERVO_STATES, msg))
 
     def _state_msg(self, r: ServoReading) -> ServoState:
         return servo_state(r, self._stamp(r.stamp), self._stamp(r.slow_stamp))
 
     # ----- ROS callbacks: convert, enqueue, never touch the port ------------------------------
     def _on_commands(self, msg: ServoCommands) -> None:
+        refused = self.auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE)
+        if refused is not None:  # dropped: the screw and the pawl obey the cycle only
+            self.last_refusal = f"refused: {refused}"
+            return
         driver, worker = self._driver, self._worker
         if not self._active or driver is None or worker is None:
             self.get_logger().warning("servo/commands ignored: node not active")
@@ -241,6 +247,10 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
     async def _on_set_torque(
         self, req: SetServoTorque.Request, res: SetServoTorque.Response
     ) -> Any:
+        refused = self.auth.refuse_request(names.SERVO_SET_TORQUE, req, OPERATOR_OR_NODE)
+        if refused is not None:
+            res.error_code, res.error_msg = int(refused.code), str(refused)
+            return res
         ids, enable = list(req.ids), bool(req.enable)
         res.error_code, res.error_msg = await self._service(lambda d: d.set_torque(ids, enable))
         return res
@@ -248,6 +258,10 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
     async def _on_clear_errors(
         self, req: ClearServoErrors.Request, res: ClearServoErrors.Response
     ) -> Any:
+        refused = self.auth.refuse_request(names.SERVO_CLEAR_ERRORS, req, OPERATOR_OR_NODE)
+        if refused is not None:
+            res.error_code, res.error_msg = int(refused.code), str(refused)
+            return res
         ids = list(req.ids)
         res.error_code, res.error_msg = await self._service(lambda d: d.clear_errors(ids))
         return res
@@ -309,6 +323,7 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
             "deferred_polls": c.deferred_polls,
             "poll_rate": "rest" if self._pacer.resting else "full",
             "last_refusal": self.last_refusal,
+            **self.auth.diagnostic_values()[1],
         }
         bus.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         array = DiagnosticArray()

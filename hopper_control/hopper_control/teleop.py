@@ -40,12 +40,14 @@ from rich.text import Text
 from sensor_msgs.msg import BatteryState
 
 from hopper_core import names
+from hopper_core.auth.receiver import KEY_ENV
 from hopper_core.config import check, param
 from hopper_core.teleop import TeleopOutput, TeleopState
 from hopper_core.teleop.keys import HELP
 from hopper_core.teleop.view import BAD, WARN, HopPrediction, RobotView, screen_rows
 from hopper_msgs.msg import HopperState, SolarState, TakeoffReport, TeleopCommand
 from hopper_ros import qos
+from hopper_ros.auth import NodeAuth
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 
@@ -94,6 +96,9 @@ class TeleopNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._wall = Clock(clock_type=ClockType.SYSTEM_TIME)
         self._pub = self.create_publisher(TeleopCommand, names.TELEOP, qos.of(names.TELEOP))
+        # Signed with the operator's key (auth.key_file, else HOPPER_KEY, else the development
+        # teleop key): the cycle drops an unsigned command.
+        self._auth = NodeAuth(self, signs=True, checks=False, key_env=KEY_ENV)
         self.create_subscription(
             HopperState, names.HOPPER_STATE, self._on_state, qos.of(names.HOPPER_STATE)
         )
@@ -157,7 +162,7 @@ class TeleopNode(Node):
         )
         msg.header.stamp = self._wall.now().to_msg()
         msg.header.frame_id = self.source_id
-        self._pub.publish(msg)
+        self._pub.publish(self._auth.sign(names.TELEOP, msg))
 
     # ----- robot ----------------------------------------------------------------------------
     def _on_state(self, msg: HopperState) -> None:

@@ -44,3 +44,4 @@ uint32 timeouts
 uint32 retries
 uint32 reconnects
 float64 round_trip_time        # s, latest heartbeat round trip; NaN before the first
+Authenticator auth             # signed by the publishing node's key (docs/authorisation.md)

@@ -14,3 +14,4 @@ float64 time_to_next_hop       # s of the node clock until a hop is allowed (the
 uint32 hops_available          # whole hops the battery above reserve pays for now
 bool hop_allowed               # the planner says hop and the battery above reserve pays energy_per_hop
 string reason                  # why not, in words (the planner's decision or the pack's limit); empty when allowed
+Authenticator auth             # signed by the publishing node's key (docs/authorisation.md)

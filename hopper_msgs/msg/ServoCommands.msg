@@ -3,3 +3,4 @@
 # Invariant: each id appears at most once.
 std_msgs/Header header
 ServoCommand[] commands
+Authenticator auth             # signed by the publishing node's key (docs/authorisation.md)

@@ -3,3 +3,4 @@
 # Invariant: servos are sorted by id and each id appears once.
 std_msgs/Header header
 ServoState[] servos
+Authenticator auth             # signed by the publishing node's key (docs/authorisation.md)

@@ -17,3 +17,4 @@ uint8 action                   # ACTION_*
 float64 heading                # rad, requested yaw in the map frame, counter-clockwise from x
 float64 charge_level           # 0..1, requested charge for CHARGE/HOP
 bool deadman                   # true while the operator holds the enabling switch
+Authenticator auth             # signed by teleop with an operator key (docs/authorisation.md)

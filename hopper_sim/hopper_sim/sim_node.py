@@ -34,6 +34,7 @@ from hopper_core.world.hopper import HopperWorld, JumpRecord, WorldParams
 from hopper_core.world.pacing import Frame, Output, PacedSim, Predict, SimConfig
 from hopper_msgs.msg import BoardState, HopperState, ServoCommands, ServoStates, TakeoffReport
 from hopper_ros import qos
+from hopper_ros.auth import NODE, NodeAuth
 from hopper_ros.convert import board_state, servo_state, setpoint, takeoff_report, time_msg
 from hopper_ros.convert_nav import ground_truth_msg
 from hopper_ros.node import Node
@@ -58,8 +59,11 @@ class SimNode(Node):
         self._sim = PacedSim(p, world, time.monotonic(), executor=self._pool, predict=predict)
         self._refused = 0
         self._last_refusal = ""
-        # The last frame's messages by publisher, sent again while sim time stands still.
-        self._held: dict[Any, Any] = {}
+        # The last frame's messages by publisher (and the interface they are signed for, ""
+        # for none), sent again, signed anew, while sim time stands still.
+        self._held: dict[Any, tuple[str, Any]] = {}
+        # It stands in for the drivers: it signs their streams, checks servo/commands.
+        self._auth = NodeAuth(self, signs=True)
         if p.pace_topic:
             topic = str(p.pace_topic)
             self.create_subscription(
@@ -79,6 +83,7 @@ class SimNode(Node):
         pacer = self._sim.pacer
         self.frame_timer = self.create_timer(pacer.frame_wall_s, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
+        self._auth.gate_parameters()  # after the last declaration
         table = self._sim.table
         self.get_logger().info(
             f"ready: {len(table.servos)} servos from {table.source}, physics "
@@ -134,9 +139,14 @@ class SimNode(Node):
 
     def destroy_node(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
+        self._auth.close()
         super().destroy_node()
 
     def _on_commands(self, msg: ServoCommands) -> None:
+        refused = self._auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE)
+        if refused is not None:  # dropped: the simulated servos obey the cycle only
+            self._count_refusal(str(refused))
+            return
         for command in msg.commands:
             try:
                 self._sim.servos.command(setpoint(command))
@@ -168,8 +178,8 @@ class SimNode(Node):
         if out.heartbeat:
             # The same instant again: no timer fires, but a node (re)started while time stands
             # still learns the time, stamps its messages with it, and the pacing can go on.
-            for pub, msg in self._held.items():
-                pub.publish(msg)
+            for pub, (interface, msg) in self._held.items():
+                pub.publish(self._auth.sign(interface, msg) if interface else msg)
 
     def _publish_frame(self, frame: Frame) -> None:
         """Inputs first, then /clock: a node whose clock reaches a frame has its inputs."""
@@ -178,16 +188,16 @@ class SimNode(Node):
         states.header.stamp = stamp
         states.header.frame_id = "servo_bus"
         states.servos = [servo_state(r, stamp) for r in frame.servos]
-        self._servo_pub.publish(states)
-        self._held[self._servo_pub] = states
+        self._servo_pub.publish(self._auth.sign(names.SERVO_STATES, states))
+        self._held[self._servo_pub] = (names.SERVO_STATES, states)
         if frame.board is not None:
             board = board_state(frame.board, stamp)
-            self._board_pub.publish(board)
-            self._held[self._board_pub] = board
+            self._board_pub.publish(self._auth.sign(names.BOARD_STATE, board))
+            self._held[self._board_pub] = (names.BOARD_STATE, board)
             self._truth_pub.publish(ground_truth_msg(Pose2D(*frame.pose), stamp))
         clock = Clock(clock=stamp)
         self._clock_pub.publish(clock)
-        self._held[self._clock_pub] = clock
+        self._held[self._clock_pub] = ("", clock)
 
     def _publish_takeoff(self, jump: JumpRecord) -> None:
         r = jump.result
@@ -223,6 +233,7 @@ class SimNode(Node):
                 KeyValue(key="position_m", value=f"{w.x_m:.3f},{w.y_m:.3f}"),
                 KeyValue(key="battery_soc", value=f"{w.soc:.4f}"),
                 KeyValue(key="time_scale", value=str(self._sim.pacer.time_scale)),
+                *(KeyValue(key=k, value=v) for k, v in self._auth.diagnostic_values()[1].items()),
             ],
         )
         array = DiagnosticArray(status=[status])

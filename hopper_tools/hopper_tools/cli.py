@@ -12,8 +12,11 @@
     hopper commission scan | set-id | set-baud | reset | configure | calibrate | board | preflight
                                                                   (hopper_tools.commission)
 
-``--json``, ``--timeout S`` and ``--op-timeout S`` stand before or after the verb (and its
-action), with the same meaning for every verb. ``--json`` prints one JSON object per answer (for
+``--json``, ``--timeout S``, ``--op-timeout S`` and ``--key FILE`` stand before or after the verb
+(and its action), with the same meaning for every verb. Every command that moves the robot or
+changes a parameter is signed (docs/authorisation.md) with the operator's key: ``--key FILE``,
+else ``$HOPPER_KEY``, else the development key of ``$HOPPER_AUTH_DIR`` (``make run`` makes one;
+env.sh names it); without one such a command is a usage error (64) before anything is sent. ``--json`` prints one JSON object per answer (for
 scripts). The exit status is the answer's ErrorCode (0 = done; 1 invalid argument, 2 wrong phase,
 3 busy, ... see hopper_msgs/ErrorCode), 64 for a usage error and 69 when the robot does not
 answer in time (:mod:`hopper_tools.common`). Trailing ``--ros-args`` reach rclpy (e.g.
@@ -35,20 +38,32 @@ import yaml
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
-from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import BatteryState
 
 from hopper_core import names
+from hopper_core.auth import KeyFileError, Signer
+from hopper_core.auth.receiver import AUTH_DIR_ENV, KEY_ENV, signer_for
 from hopper_core.cycle import requests
 from hopper_core.cycle.machine import ErrorCode, Phase
 from hopper_core.cycle.odometry import Pose2D, plan_hops
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import EnergyBudget, HopperState, SolarState, TakeoffReport
-from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight, Steer
+from hopper_msgs.srv import (
+    Abort,
+    Charge,
+    Discharge,
+    Release,
+    Reset,
+    SelfRight,
+    SetLiveParameters,
+    Steer,
+)
 from hopper_ros import qos
+from hopper_ros.auth import live_parameters_interface, sign_into, wall_now
 from hopper_ros.convert_nav import quaternion_yaw
 from hopper_ros.msgconv import to_data
 from hopper_ros.node import Node
@@ -101,6 +116,18 @@ class OperatorClient(Node):
         self._executor.add_node(self)
         self.latest: dict[str, Any] = {}
         self._topics: dict[str, str] = {}
+        self.signer: Signer | None = None
+
+    def use_key(self, key_file: str) -> None:
+        """Sign with ``key_file`` for this node's namespace (the robot's it talks to); its
+        counters next to it (``FILE.next.json``, reserved 16 at a time)."""
+        self.signer = signer_for(key_file, None, self.get_namespace(), wall_now(), block=16)
+
+    def signed(self, interface: str, request: Any) -> Any:
+        """``request`` signed for ``interface`` (every other field already set)."""
+        if self.signer is None:
+            raise UsageError(no_key_text())
+        return sign_into(self.signer, interface, request)
 
     def spin_until(self, done: Callable[[], bool], timeout_s: float | None = None) -> bool:
         deadline = time.monotonic() + (self.timeout_s if timeout_s is None else timeout_s)
@@ -110,10 +137,21 @@ class OperatorClient(Node):
             self._executor.spin_once(timeout_sec=0.05)
         return True
 
-    def call(self, srv_type: Any, name: str, request: Any, timeout_s: float | None = None) -> Any:
+    def call(
+        self,
+        srv_type: Any,
+        name: str,
+        request: Any,
+        timeout_s: float | None = None,
+        sign_as: str | None = None,
+    ) -> Any:
+        """Call service ``name``; ``sign_as`` the interface to sign the request for (signed
+        once the service is there, so the stamp is fresh)."""
         client = self.create_client(srv_type, name)
         if not self.spin_until(client.service_is_ready):
             raise UnavailableError(f"no service {self.resolve_service_name(name)} ({where_text()})")
+        if sign_as is not None:
+            self.signed(sign_as, request)
         future = client.call_async(request)
         if not self.spin_until(future.done, timeout_s):
             raise UnavailableError(f"{self.resolve_service_name(name)} did not answer in time")
@@ -152,6 +190,7 @@ class OperatorClient(Node):
             goal.target, goal.range = Hop.Goal.TARGET_RANGE, range_m
         else:
             goal.target, goal.charge_level = Hop.Goal.TARGET_CHARGE, charge
+        self.signed(names.HOP_ACTION, goal)
         sent = client.send_goal_async(goal, feedback_callback=lambda m: on_feedback(m.feedback))
         if not self.spin_until(sent.done):
             raise UnavailableError("the hop goal was not answered")
@@ -163,9 +202,15 @@ class OperatorClient(Node):
             if not self.spin_until(result.done, timeout_s):
                 raise UnavailableError(f"no hop result within {timeout_s:.0f} s")
         except KeyboardInterrupt:
-            # Ctrl-C cancels the goal (an abort; a jump under way cannot be stopped).
-            cancel = handle.cancel_goal_async()
-            self.spin_until(lambda: cancel.done() and result.done(), self.timeout_s)
+            # Ctrl-C aborts the hop through the signed hopper/abort (a goal's cancel carries no
+            # signature; a jump under way cannot be stopped); the goal then ends ABORTED.
+            self.call(
+                Abort,
+                names.CYCLE_SERVICES["abort"],
+                Abort.Request(reason="hopper hop interrupted (Ctrl-C)"),
+                sign_as=names.CYCLE_SERVICES["abort"],
+            )
+            self.spin_until(result.done, self.timeout_s)
             if not result.done():
                 raise
         return result.result().result
@@ -189,13 +234,17 @@ class OperatorClient(Node):
         )
         declared = described.descriptors[0].type if described.descriptors else 0
         value = to_parameter_value(yaml.safe_load(text), declared)
+        # rclpy's set_parameters carries no signature: the node's signed service instead.
+        node_name = node.rstrip("/").rsplit("/", 1)[-1]
         response = self.call(
-            SetParameters,
-            f"{node}/set_parameters",
-            SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)]),
+            SetLiveParameters,
+            f"{node}/{names.SET_LIVE_PARAMETERS}",
+            SetLiveParameters.Request(parameters=[ParameterMsg(name=name, value=value)]),
+            sign_as=live_parameters_interface(node_name),
         )
-        r = response.results[0]
-        return bool(r.successful), str(r.reason), parameter_value(value)
+        r = response.result
+        reason = str(response.error_msg or r.reason)
+        return bool(r.successful), reason, parameter_value(value)
 
 
 def parameter_value(v: ParameterValue) -> Any:
@@ -421,7 +470,8 @@ def cmd_service(c: OperatorClient, out: Out, args: argparse.Namespace) -> int:
         request.charge_level = args.level
     elif args.command == "abort":
         request.reason = "hopper abort (operator)"
-    response = c.call(srv_type, names.CYCLE_SERVICES[key], request, args.op_timeout)
+    name = names.CYCLE_SERVICES[key]
+    response = c.call(srv_type, name, request, args.op_timeout, sign_as=name)
     data = to_data(response)
     data.pop("prediction", None)
     if getattr(response, "prediction", None) is not None and response.prediction.hop_number:
@@ -582,7 +632,38 @@ GLOBAL_OPTIONS: tuple[tuple[tuple[str, ...], dict[str, Any]], ...] = (
             "help": "longest wait for a long operation's answer (a hop, goto), s",
         },
     ),
+    (
+        ("--key",),
+        {
+            "default": None,
+            "metavar": "FILE",
+            "help": f"the operator's key file to sign with (default: ${KEY_ENV}, else the "
+            f"development key of ${AUTH_DIR_ENV})",
+        },
+    ),
 )
+
+#: The commands that are signed (they move the robot or change a parameter).
+SIGNED_COMMANDS = frozenset({"hop", "goto", "param", *SERVICE_COMMANDS})
+
+
+def key_file(args: argparse.Namespace) -> str:
+    """The key to sign with: --key, else $HOPPER_KEY, else $HOPPER_AUTH_DIR/operator.yaml
+    (if there); empty when none."""
+    if args.key:
+        return str(args.key)
+    if os.environ.get(KEY_ENV):
+        return os.environ[KEY_ENV]
+    auth_dir = os.environ.get(AUTH_DIR_ENV, "")
+    dev = os.path.join(auth_dir, "operator.yaml") if auth_dir else ""
+    return dev if dev and os.path.exists(dev) else ""
+
+
+def no_key_text() -> str:
+    return (
+        f"this command is signed: give the operator's key file with --key FILE or ${KEY_ENV} "
+        f"(or a development key directory in ${AUTH_DIR_ENV}: make run creates one)"
+    )
 
 
 def _add_global_options(parser: argparse.ArgumentParser, *, defaults: bool) -> None:
@@ -676,7 +757,14 @@ def _main(argv: list[str]) -> int:
         return keys.run(args, out)  # files handed around by hand: no ROS graph
     if args.command == "commission":
         return commission.run(args, out)  # the servo bus and the board link: no ROS graph
-    # No rclpy SIGINT handler: Ctrl-C must reach the command (a hop cancels its goal).
+    signing = args.command in SIGNED_COMMANDS and not (
+        args.command == "param" and args.action != "set"
+    )
+    key = key_file(args) if signing else ""
+    if signing and not key:
+        print(f"hopper: error: {no_key_text()}", file=sys.stderr)
+        return EXIT_USAGE
+    # No rclpy SIGINT handler: Ctrl-C must reach the command (a hop aborts).
     rclpy.init(args=["hopper", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     if args.command == "topic":
         try:
@@ -684,6 +772,14 @@ def _main(argv: list[str]) -> int:
         finally:
             rclpy.try_shutdown()
     client = OperatorClient(args.timeout)
+    if key:
+        try:
+            client.use_key(key)
+        except KeyFileError as e:
+            client.destroy_node()
+            rclpy.try_shutdown()
+            print(f"hopper: error: --key / ${KEY_ENV}: {e}", file=sys.stderr)
+            return EXIT_USAGE
     handlers: dict[str, Callable[[OperatorClient, Out, argparse.Namespace], int]] = {
         "status": cmd_status,
         "hop": cmd_hop,

@@ -12,6 +12,10 @@ No ROS graph: the files are handed around by hand (``scp``), never over ROS
   "revoked", not "unknown"; the nodes reload the table when the file changes).
 - ``rotate OLD --id NEW``: a new key for OLD's holder and role, OLD revoked, the holder's file
   replaced by the new key.
+- ``dev [--dir DIR]``: a development key directory (``$HOPPER_AUTH_DIR``): a table, an operator
+  key for the ``hopper`` command, keys for teleop and the mission, one node key per node of the
+  stack (hopper_core.auth.receiver.DEV_KEYS), unless it is there. ``make run`` and the test
+  fixtures make one; never on a robot.
 
 Default places: the key files under ``$HOPPER_KEY_DIR`` (``~/.config/hopper/keys``), the table at
 ``$HOPPER_KEY_TABLE`` (``robot-table.yaml`` in that directory).
@@ -38,6 +42,7 @@ from hopper_core.auth.keys import (
     save_keys,
     utc_date,
 )
+from hopper_core.auth.receiver import AUTH_DIR_ENV, provision_dev
 from hopper_core.cycle.machine import ErrorCode
 from hopper_tools.common import Out
 
@@ -88,6 +93,8 @@ def add_parser(commands: Any, parser_class: type[argparse.ArgumentParser]) -> No
     a.add_argument("--days", type=int, default=DEFAULT_DAYS)
     a.add_argument("--out", type=Path, default=None, help="the holder's file (default: NEW.yaml)")
     a.add_argument("--table", **table)
+    a = sub.add_parser("dev", help="a development key directory (make run, tests), if missing")
+    a.add_argument("--dir", type=Path, default=None, help=f"where (default: ${AUTH_DIR_ENV})")
 
 
 def _entry(key: Key, now_s: float, soon_days: int) -> dict[str, Any]:
@@ -125,6 +132,8 @@ def run(
     try:
         if args.action == "list":
             return _list(args, out, now_s())
+        if args.action == "dev":
+            return _dev(args, out, now_s(), random_bytes)
         table_path = args.table or default_table()
         store = KeyStore.load(table_path) if table_path.exists() else KeyStore()
         if args.action == "revoke":
@@ -165,6 +174,20 @@ def run(
         {"error_code": 0, **entry, "file": str(holder), "table": str(table_path)},
         f"{key.describe()}\n  key file {holder} (mode 0600: give it to {who} only)\n"
         f"  added to {table_path}{said}",
+    )
+    return 0
+
+
+def _dev(
+    args: argparse.Namespace, out: Out, now: float, random_bytes: Callable[[int], bytes]
+) -> int:
+    where = args.dir or Path(os.environ.get(AUTH_DIR_ENV, ""))
+    if not str(where) or str(where) == ".":
+        raise KeyFileError(f"hopper keys dev: give --dir DIR or set ${AUTH_DIR_ENV}")
+    written = provision_dev(where, now, random_bytes)
+    out.answer(
+        {"error_code": 0, "dir": str(where), "written": written},
+        f"development keys in {where}: " + (", ".join(written) if written else "already there"),
     )
     return 0
 

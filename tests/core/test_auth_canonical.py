@@ -53,6 +53,7 @@ ROSIDL: dict[str, dict[str, str]] = {
         "charge_level": "double",
         "range": "double",
     },
+    "rcl_interfaces/Parameter": {"name": "string", "value": "rcl_interfaces/ParameterValue"},
     "rcl_interfaces/ParameterValue": {
         "type": "uint8",
         "bool_value": "boolean",
@@ -457,6 +458,11 @@ def test_the_copies_above_match_the_interface_files() -> None:
             declared = interface_fields(MSGS / "action" / f"{type_name[:-5]}.action")[0]
         else:
             declared = interface_fields(MSGS / "msg" / f"{type_name}.msg")[0]
+        # The copies above are the signed parts as the schema sees them: without `auth`, which
+        # every signed part declares last (tests/test_auth_interfaces.py).
+        if "auth" in declared:
+            assert list(declared)[-1] == "auth" and declared["auth"] == "hopper_msgs/Authenticator"
+            declared = {k: v for k, v in declared.items() if k != "auth"}
         assert declared == fields, name
 
 

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
+from _auth import sign
 from _ros_helpers import spin_until
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -116,7 +117,7 @@ def test_set_outputs_service_drives_the_pins(
         req = SetBoardOutputs.Request(
             mask=BoardState.DO_CAMERA_POWER, values=BoardState.DO_CAMERA_POWER
         )
-        fut = cli.call_async(req)
+        fut = cli.call_async(sign(req, cli.srv_name))
         assert spin_until(executor, fut.done, 5.0)
         assert fut.result().error_code == ErrorCode.NONE, fut.result().error_msg
         assert firmware.wait_outputs(lambda o: o == BoardState.DO_CAMERA_POWER, 3.0)

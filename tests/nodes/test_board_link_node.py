@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 import yaml
+from _auth import sign
 from _ros_helpers import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -139,7 +140,7 @@ def test_set_outputs_service(rig: Any, ros_context: Any, emulator: PtyServer) ->
             assert spin_until(
                 executor, lambda: bool(_probe.states) and _probe.states[-1].link_up, 10.0
             )
-            fut = cli.call_async(request)
+            fut = cli.call_async(sign(request, cli.srv_name))
             assert spin_until(executor, fut.done, 3.0)
             if "handshake" not in fut.result().error_msg:
                 break
@@ -147,7 +148,9 @@ def test_set_outputs_service(rig: Any, ros_context: Any, emulator: PtyServer) ->
         assert fut.result().digital_outputs & BoardState.DO_CAMERA_POWER
         with emulator.locked() as board:
             assert board.outputs & DigitalOutput.CAMERA_POWER
-        fut = cli.call_async(SetBoardOutputs.Request(mask=1 << 30, values=1 << 30))
+        fut = cli.call_async(
+            sign(SetBoardOutputs.Request(mask=1 << 30, values=1 << 30), cli.srv_name)
+        )
         assert spin_until(executor, fut.done, 3.0)
         assert (
             fut.result().error_code == ErrorCode.HARDWARE_FAULT
@@ -189,14 +192,14 @@ def test_set_outputs_waits_bounded_and_other_callbacks_run(
 ) -> None:
     import time
 
-    from lifecycle_msgs.srv import GetState
+    from rcl_interfaces.srv import ListParameters
 
     _node, executor, probe = rig
     client_node = Node("board_slow_client", context=ros_context)
     executor.add_node(client_node)
     try:
         cli = client_node.create_client(SetBoardOutputs, names.BOARD_SET_OUTPUTS)
-        get_state = client_node.create_client(GetState, "board_link/get_state")
+        get_state = client_node.create_client(ListParameters, "board_link/list_parameters")
         assert spin_until(
             executor, lambda: cli.service_is_ready() and get_state.service_is_ready(), 3.0
         )
@@ -204,9 +207,9 @@ def test_set_outputs_waits_bounded_and_other_callbacks_run(
             board.faults.mute = True  # firmware hung: no ACK will ever come
         t0 = time.monotonic()
         n0 = len(probe.states)
-        fut = cli.call_async(SetBoardOutputs.Request(mask=1, values=1))
+        fut = cli.call_async(sign(SetBoardOutputs.Request(mask=1, values=1), cli.srv_name))
         spin_until(executor, lambda: False, 0.03)
-        quick = get_state.call_async(GetState.Request())
+        quick = get_state.call_async(ListParameters.Request())
         assert spin_until(executor, quick.done, 0.15) and not fut.done()
         assert spin_until(executor, fut.done, 1.0)
         waited = time.monotonic() - t0
@@ -280,7 +283,7 @@ def _call_hibernate(executor: Any, cli: Any, request: Any, probe: Any) -> Any:
     link_timeout_s: the call is then refused in words, as set_outputs' test says)."""
     for _ in range(5):
         assert spin_until(executor, lambda: bool(probe.states) and probe.states[-1].link_up, 10.0)
-        fut = cli.call_async(request)
+        fut = cli.call_async(sign(request, cli.srv_name))
         assert spin_until(executor, fut.done, 3.0)
         if "handshake" not in fut.result().error_msg:
             break

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from _auth import sign
 from _ros_helpers import fast_servo_table, spin_until
 from rclpy.action import ActionClient
 from rclpy.context import Context
@@ -13,6 +14,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from hopper_control.cycle import CycleNode
+from hopper_core import names
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
@@ -59,7 +61,7 @@ def rig(
 
 def call(executor: SingleThreadedExecutor, client: Any, request: Any, timeout: float) -> Any:
     assert spin_until(executor, client.service_is_ready, 10.0)
-    future = client.call_async(request)
+    future = client.call_async(sign(request, client.srv_name))  # signed once it is there
     assert spin_until(executor, future.done, timeout)
     return future.result()
 
@@ -76,7 +78,7 @@ def test_hop_action_runs_the_whole_cycle(
     assert spin_until(executor, lambda: client.server_is_ready() and bool(states), 10.0)
     feedback: list[Any] = []
     goal = client.send_goal_async(
-        Hop.Goal(heading=0.3, charge_level=1.0),
+        sign(Hop.Goal(heading=0.3, charge_level=1.0), names.HOP_ACTION),
         feedback_callback=lambda f: feedback.append(f.feedback),
     )
     assert spin_until(executor, goal.done, 5.0)
@@ -175,18 +177,14 @@ def test_silent_drivers_fault_the_cycle(
     def publish() -> None:
         if not alive["on"]:
             return
-        board_pub.publish(
-            BoardState(
-                link_up=True, digital_inputs=BoardState.DI_UPRIGHT | BoardState.DI_FOOT_CONTACT
-            )
+        board = BoardState(
+            link_up=True, digital_inputs=BoardState.DI_UPRIGHT | BoardState.DI_FOOT_CONTACT
         )
-        servo_pub.publish(
-            ServoStates(
-                servos=[
-                    ServoState(id=i, online=True, position=0.0, velocity=0.0) for i in (1, 2, 3, 4)
-                ]
-            )
+        board_pub.publish(sign(board, names.BOARD_STATE, key="node"))
+        servos = ServoStates(
+            servos=[ServoState(id=i, online=True, position=0.0, velocity=0.0) for i in (1, 2, 3, 4)]
         )
+        servo_pub.publish(sign(servos, names.SERVO_STATES, key="node"))
 
     probe.create_timer(0.05, publish)
     for n in (cycle, probe):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from _auth import sign
 from _ros_helpers import fast_servo_table, spin_until
 from rclpy.action import ActionClient
 from rclpy.context import Context
@@ -13,6 +14,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from hopper_control.cycle import CycleNode
+from hopper_core import names
 from hopper_core.eventlog import read_events
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import ErrorCode, HopperState
@@ -57,7 +59,7 @@ def test_an_error_in_the_control_tick_latches_internal_fault_and_keeps_serving(
     _sim, cycle, probe, states = stack(ros_context, executor, str(log))
     charge = probe.create_client(Charge, "hopper/charge")
     assert spin_until(executor, charge.service_is_ready, 10.0)
-    pending = charge.call_async(Charge.Request(charge_level=0.5))
+    pending = charge.call_async(sign(Charge.Request(charge_level=0.5), charge.srv_name))
     assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_CHARGE, 30.0)
     original = cycle.supervisor.ctl.update
 
@@ -75,7 +77,7 @@ def test_an_error_in_the_control_tick_latches_internal_fault_and_keeps_serving(
     # The spring the pawl holds can still be unloaded: discharge is served from FAULT.
     discharge = probe.create_client(Discharge, "hopper/discharge")
     assert spin_until(executor, discharge.service_is_ready, 10.0)
-    done = discharge.call_async(Discharge.Request())
+    done = discharge.call_async(sign(Discharge.Request(), discharge.srv_name))
     assert spin_until(executor, done.done, 60.0)
     assert done.result().error_code == ErrorCode.NONE, done.result().error_msg
     assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_IDLE, 10.0)
@@ -95,7 +97,7 @@ def test_a_dead_simulator_faults_the_cycle_and_ends_the_hop(
     sim, _cycle, probe, states = stack(ros_context, executor)
     client = ActionClient(probe, Hop, "hopper/hop")
     assert spin_until(executor, client.server_is_ready, 10.0)
-    goal = client.send_goal_async(Hop.Goal(heading=0.0, charge_level=0.8))
+    goal = client.send_goal_async(sign(Hop.Goal(heading=0.0, charge_level=0.8), names.HOP_ACTION))
     assert spin_until(executor, goal.done, 10.0)
     handle = goal.result()
     assert handle is not None and handle.accepted

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from _auth import signed
 from _ros_helpers import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.context import Context
@@ -119,7 +120,9 @@ def test_stale_on_the_steady_clock_when_sim_time_dies(
     servo_pub = fake_sim.create_publisher(
         ServoStates, names.SERVO_STATES, qos.of(names.SERVO_STATES)
     )
+    servo_pub = signed(servo_pub, names.SERVO_STATES)
     board_pub = fake_sim.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE))
+    board_pub = signed(board_pub, names.BOARD_STATE)
     probe = Node("probe", context=ros_context)
     diags = watch(probe)
     for n in (monitor, fake_sim, probe):
@@ -162,7 +165,9 @@ def test_implausible_messages_are_counted_and_do_not_keep_a_stream_alive(
     servo_pub = hostile.create_publisher(
         ServoStates, names.SERVO_STATES, qos.of(names.SERVO_STATES)
     )
+    servo_pub = signed(servo_pub, names.SERVO_STATES)
     board_pub = hostile.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE))
+    board_pub = signed(board_pub, names.BOARD_STATE)
     probe = Node("probe", context=ros_context)
     diags = watch(probe)
     for n in (monitor, hostile, probe):

@@ -7,6 +7,7 @@ declares: this test is the only thing standing between a typo and a robot runnin
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +30,15 @@ CONFIG = Path(__file__).resolve().parents[2] / "hopper_bringup" / "config"
 PROFILES = CONFIG.parent / "profiles"
 # Keys a node does not declare but rclpy does for every node.
 BUILTIN = {"use_sim_time", "start_type_description_service"}
-# Construction must not touch hardware: lifecycle nodes are built unconfigured.
-SAFE_OVERRIDES = {"autostart": False}
+# Construction must not touch hardware: lifecycle nodes are built unconfigured. The robot's
+# key files (robot.yaml) are not on this machine: the test run's development keys instead.
+_AUTH = Path(os.environ["HOPPER_AUTH_DIR"])
+SAFE_OVERRIDES = {
+    "autostart": False,
+    "auth.key_table": str(_AUTH / "table.yaml"),
+    "auth.key_file": str(_AUTH / "node.yaml"),
+    "auth.counter_dir": str(_AUTH / "counters"),
+}
 
 
 def sections() -> list[tuple[str, str, dict[str, Any]]]:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from _auth import signed
 from _ros_helpers import spin_until
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.context import Context
@@ -116,8 +117,9 @@ class Rig:
         self.probe.create_subscription(
             DiagnosticArray, names.DIAGNOSTICS, self._on_diag, qos.of(names.DIAGNOSTICS)
         )
-        self.pub = self.probe.create_publisher(
-            BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE)
+        self.pub = signed(
+            self.probe.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE)),
+            names.BOARD_STATE,
         )
         for n in (self.monitor, self.probe):
             executor.add_node(n)

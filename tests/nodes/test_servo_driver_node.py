@@ -12,6 +12,7 @@ from typing import Any
 
 import pytest
 import yaml
+from _auth import sign
 from _ros_helpers import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -133,7 +134,7 @@ def steering_goal(goal_rad: float) -> ServoCommands:
             torque_enable=True,
         )
     ]
-    return msg
+    return sign(msg, names.SERVO_COMMANDS, key="node")
 
 
 def poll_rate(probe: Probe) -> str | None:
@@ -166,7 +167,9 @@ def test_command_moves_the_servo_and_bad_commands_are_refused(rig: Any) -> None:
         (ServoCommand(id=4, goal=3.0, torque_limit=math.nan, torque_enable=True), "outside"),
         (ServoCommand(id=4, goal=math.nan, torque_limit=math.nan, torque_enable=True), "finite"),
     ]:
-        probe.commands.publish(ServoCommands(commands=[bad]))
+        probe.commands.publish(
+            sign(ServoCommands(commands=[bad]), names.SERVO_COMMANDS, key="node")
+        )
         assert spin_until(executor, lambda r=reason: r in node.last_refusal, 2.0), node.last_refusal
     assert node.driver is not None and node.driver.counters.commands_refused == 3
     spin_until(executor, lambda: False, 0.3)
@@ -205,16 +208,20 @@ def test_services(rig: Any, ros_context: Any) -> None:
         assert spin_until(
             executor, lambda: torque.service_is_ready() and clear.service_is_ready(), 3.0
         )
-        fut = torque.call_async(SetServoTorque.Request(ids=[2, 3], enable=True))
+        fut = torque.call_async(
+            sign(SetServoTorque.Request(ids=[2, 3], enable=True), torque.srv_name)
+        )
         assert spin_until(executor, fut.done, 3.0)
         assert fut.result().error_code == ErrorCode.NONE
         assert spin_until(executor, lambda: probe.latest().servos[1].torque_enabled, 1.0)
-        fut = torque.call_async(SetServoTorque.Request(ids=[42], enable=True))
+        fut = torque.call_async(
+            sign(SetServoTorque.Request(ids=[42], enable=True), torque.srv_name)
+        )
         assert spin_until(executor, fut.done, 3.0)
         assert (
             fut.result().error_code == ErrorCode.INVALID_ARGUMENT and "42" in fut.result().error_msg
         )
-        fut = clear.call_async(ClearServoErrors.Request(ids=[]))
+        fut = clear.call_async(sign(ClearServoErrors.Request(ids=[]), clear.srv_name))
         assert spin_until(executor, fut.done, 3.0)
         assert fut.result().error_code == ErrorCode.NONE
     finally:
@@ -248,7 +255,7 @@ def test_yaml_keys_are_declared_parameters() -> None:
 
 # ----- hardware worker thread (STYLE 11) ------------------------------------------------------
 def _command(goal: float) -> ServoCommands:
-    return ServoCommands(
+    msg = ServoCommands(
         commands=[
             ServoCommand(
                 id=4,
@@ -259,6 +266,7 @@ def _command(goal: float) -> ServoCommands:
             )
         ]
     )
+    return sign(msg, names.SERVO_COMMANDS, key="node")
 
 
 def test_callbacks_return_promptly_while_the_bus_is_slow(
@@ -267,7 +275,7 @@ def test_callbacks_return_promptly_while_the_bus_is_slow(
     """No callback waits for the bus: with the bus thread stuck, a command callback returns, the
     node's other services answer, and a service on the bus ends with TIMEOUT after its
     service_timeout_s (read-only while running: this test's node is built with a short one)."""
-    from lifecycle_msgs.srv import GetState
+    from rcl_interfaces.srv import ListParameters
 
     node = ServoDriverNode(
         context=ros_context,
@@ -285,7 +293,7 @@ def test_callbacks_return_promptly_while_the_bus_is_slow(
         refused = node.set_parameters([Parameter("service_timeout_s", value=5.0)])
         assert not refused[0].successful and refused[0].reason  # never silently accepted
         torque = client_node.create_client(SetServoTorque, names.SERVO_SET_TORQUE)
-        get_state = client_node.create_client(GetState, "servo_driver/get_state")
+        get_state = client_node.create_client(ListParameters, "servo_driver/list_parameters")
         assert spin_until(
             executor, lambda: torque.service_is_ready() and get_state.service_is_ready(), 10.0
         )
@@ -296,11 +304,13 @@ def test_callbacks_return_promptly_while_the_bus_is_slow(
         caller.start()
         caller.join(timeout=10.0)  # a bound, not a timing: it returns at once or never
         assert not caller.is_alive(), "servo/commands callback waited for the bus"
-        slow = torque.call_async(SetServoTorque.Request(ids=[2], enable=True))
+        slow = torque.call_async(
+            sign(SetServoTorque.Request(ids=[2], enable=True), torque.srv_name)
+        )
         spin_until(executor, lambda: False, 0.05)
-        quick = get_state.call_async(GetState.Request())
+        quick = get_state.call_async(ListParameters.Request())
         # one executor thread: the pending service must not hold up the node's other callbacks
-        assert spin_until(executor, quick.done, 10.0), "get_state waited for the bus"
+        assert spin_until(executor, quick.done, 10.0), "list_parameters waited for the bus"
         assert spin_until(executor, slow.done, 20.0)
         assert not stuck.is_set()  # the bus never answered: the service gave up by itself
         assert slow.result().error_code == ErrorCode.TIMEOUT, slow.result().error_msg

@@ -8,6 +8,7 @@ import threading
 from typing import Any
 
 import pytest
+from _auth import sign
 from _ros_helpers import spin_until
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
@@ -99,14 +100,14 @@ def test_obeys_servo_commands_and_refuses_bad_ones(
     good = ServoCommand(id=4, mode=ServoCommand.MODE_JOINT, goal=0.8, speed=2.0, torque_enable=True)
     bad = ServoCommand(id=4, mode=ServoCommand.MODE_JOINT, goal=math.nan, torque_enable=True)
     unknown = ServoCommand(id=42, mode=ServoCommand.MODE_JOINT, goal=0.0, torque_enable=True)
-    pub.publish(ServoCommands(commands=[good]))
+    pub.publish(sign(ServoCommands(commands=[good]), names.SERVO_COMMANDS, key="node"))
 
     def steering_at_goal() -> bool:
         pos = states[-1].servos[3].position if states else 0.0
         return abs(pos - 0.8) < 1e-6
 
     assert spin_until(executor, steering_at_goal, 10.0), states[-1].servos[3].position
-    pub.publish(ServoCommands(commands=[bad, unknown]))
+    pub.publish(sign(ServoCommands(commands=[bad, unknown]), names.SERVO_COMMANDS, key="node"))
 
     def refusals_reported() -> bool:
         for array in diags:
@@ -160,7 +161,7 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     world = sim.world
     world.pawl_engaged, world.crouched, world.nut = True, False, 0.7
     trip = ServoCommand(id=2, mode=ServoCommand.MODE_JOINT, goal=0.8, torque_enable=True)
-    pub.publish(ServoCommands(commands=[trip]))
+    pub.publish(sign(ServoCommands(commands=[trip]), names.SERVO_COMMANDS, key="node"))
     assert spin_until(executor, lambda: sim.jump_pending, 10.0)
     request = world.pending_jump
     assert request is not None
@@ -270,7 +271,7 @@ def test_the_takeoff_is_computed_ahead_while_armed_and_used_at_the_release(
     world.nut = 0.7  # charged further: the takeoff ahead follows the charge
     assert spin_until(executor, lambda: asked == [0.5, 0.7], 10.0)
     trip = ServoCommand(id=2, mode=ServoCommand.MODE_JOINT, goal=0.8, torque_enable=True)
-    pub.publish(ServoCommands(commands=[trip]))
+    pub.publish(sign(ServoCommands(commands=[trip]), names.SERVO_COMMANDS, key="node"))
     assert spin_until(executor, lambda: world.jump_count == 1, 20.0)
     assert asked == [0.5, 0.7]  # the release took the result computed ahead
     assert sim.jumps_computed_ahead == 1

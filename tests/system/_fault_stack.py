@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import yaml
+from _auth import sign
 from _procs import alive, children_of
 from _ros_helpers import fast_servo_table
 from diagnostic_msgs.msg import DiagnosticArray
@@ -375,7 +376,7 @@ class Stack:
     # ----- driving the cycle ----------------------------------------------------------------
     def call(self, client: Any, request: Any) -> Any:
         self.spin_for(client.service_is_ready, f"{client.srv_name} not served")
-        future = client.call_async(request)
+        future = client.call_async(sign(request, client.srv_name))
         self.spin_for(future.done, f"{client.srv_name} never answered")
         return future.result()
 
@@ -476,11 +477,15 @@ class Stack:
 
     def charge_async(self, charge: float) -> Future:
         self.spin_for(self.charge_client.service_is_ready, "charge not served")
-        return self.charge_client.call_async(Charge.Request(charge_level=charge))
+        return self.charge_client.call_async(
+            sign(Charge.Request(charge_level=charge), self.charge_client.srv_name)
+        )
 
     def discharge_async(self) -> Future[Any]:
         self.spin_for(self.discharge_client.service_is_ready, "discharge not served")
-        return self.discharge_client.call_async(Discharge.Request())
+        return self.discharge_client.call_async(
+            sign(Discharge.Request(), self.discharge_client.srv_name)
+        )
 
     def steering_rad(self) -> float:
         """The steering servo's latest reported angle (rad; NaN if none or offline)."""
@@ -508,7 +513,9 @@ class Stack:
         assert s is not None
         self.steered_from = (s.heading, self.steering_rad())
         self.spin_for(self.steer_client.service_is_ready, "steer not served")
-        return self.steer_client.call_async(Steer.Request(heading=heading))
+        return self.steer_client.call_async(
+            sign(Steer.Request(heading=heading), self.steer_client.srv_name)
+        )
 
     def hop_async(self, charge: float) -> Future:
         """Send a hop goal (heading: where the robot points); expect its jump to throw the
@@ -521,7 +528,9 @@ class Stack:
         self.expected.append((index, believed))
         self.releases += 1
         self.spin_for(self.hop_client.server_is_ready, "hop not served")
-        return self.hop_client.send_goal_async(Hop.Goal(heading=s.heading, charge_level=charge))
+        return self.hop_client.send_goal_async(
+            sign(Hop.Goal(heading=s.heading, charge_level=charge), names.HOP_ACTION)
+        )
 
     def hop(self, charge: float) -> Any:
         """A hop goal, awaited: its result."""

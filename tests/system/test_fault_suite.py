@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import IO, Any
 
 import pytest
+from _auth import sign, signed
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionClient
 from rclpy.context import Context
@@ -94,7 +95,7 @@ class World:
     def charge_to_locked(self, level: float) -> None:
         client = self.node.create_client(Charge, f"{SERVICES}charge")
         assert self.until(client.service_is_ready)
-        future = client.call_async(Charge.Request(charge_level=level))
+        future = client.call_async(sign(Charge.Request(charge_level=level), client.srv_name))
         assert self.until(future.done), "charge never answered"
         assert future.result().error_code == 0, future.result().error_msg
         assert self.phase() == HopperState.PHASE_LOCKED
@@ -102,7 +103,9 @@ class World:
     def hop(self, level: float) -> Hop.Result:
         client = ActionClient(self.node, Hop, names.HOP_ACTION)
         assert self.until(client.server_is_ready)
-        sent = client.send_goal_async(Hop.Goal(heading=0.0, charge_level=level))
+        sent = client.send_goal_async(
+            sign(Hop.Goal(heading=0.0, charge_level=level), names.HOP_ACTION)
+        )
         assert self.until(sent.done) and sent.result().accepted
         result = sent.result().get_result_async()
         assert self.until(result.done), "no hop result"
@@ -231,12 +234,22 @@ def test_floods_of_malformed_messages_neither_crash_nor_release(world: World) ->
     w = world
     w.charge_to_locked(0.6)
     held = w.states[-1]
+    # Signed (a key the robot accepts): the plausibility checks behind the authorisation are
+    # what this floods; unsigned garbage is dropped before them (test_hostile_participant.py).
     pubs: dict[str, Any] = {
-        "servo": w.node.create_publisher(
-            ServoStates, names.SERVO_STATES, qos.of(names.SERVO_STATES)
+        "servo": signed(
+            w.node.create_publisher(ServoStates, names.SERVO_STATES, qos.of(names.SERVO_STATES)),
+            names.SERVO_STATES,
         ),
-        "board": w.node.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE)),
-        "teleop": w.node.create_publisher(TeleopCommand, names.TELEOP, qos.of(names.TELEOP)),
+        "board": signed(
+            w.node.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE)),
+            names.BOARD_STATE,
+        ),
+        "teleop": signed(
+            w.node.create_publisher(TeleopCommand, names.TELEOP, qos.of(names.TELEOP)),
+            names.TELEOP,
+            key="operator",
+        ),
     }
     servos, boards, teleops = garbage_servos(), garbage_boards(), garbage_teleop(w.node)
     for i in range(600):  # a flood: every input, every kind of garbage, interleaved

@@ -44,6 +44,10 @@ BOARD_SET_OUTPUTS: Final = "board/set_outputs"
 #: or time).
 BOARD_HIBERNATE: Final = "board/hibernate"
 
+#: hopper_msgs/SetLiveParameters, served by every node of the stack under its own name
+#: (``~/set_live_parameters``): the one way a live parameter changes (docs/authorisation.md).
+SET_LIVE_PARAMETERS: Final = "set_live_parameters"
+
 #: Every topic, for the recorder, the bridge and the tests (the clock is recorded as well).
 TOPICS: Final = (
     SERVO_STATES,

@@ -8,6 +8,13 @@ driver they build, the interfaces they offer and the diagnostics they publish. T
 :meth:`HardwareNode.release`, which ``main()`` calls however the node ends) stop the worker,
 close the device on its thread and destroy the interfaces, so a lifecycle cycle reconnects.
 Nothing blocks a callback (STYLE 11): services await worker jobs with :meth:`wait_for`.
+
+rclpy's lifecycle services (``~/change_state`` and the rest) are not served: they cannot carry a
+signature, and ``change_state`` could deactivate or clean up a driver (docs/authorisation.md).
+The node drives its own transitions (``autostart``); tests call ``trigger_*`` in-process. Every
+hardware node has a :class:`hopper_ros.auth.NodeAuth` (:attr:`auth`): it signs its stream and
+checks its services; a subclass calls ``self.auth.gate_parameters()`` after its last
+declaration.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from hopper_core.config import check, param
 from hopper_core.drivers.worker import HardwareWorker
 from hopper_core.errors import DeviceTimeoutError, HopperError
 from hopper_ros import qos
+from hopper_ros.auth import NodeAuth
 from hopper_ros.coro import Signal, call_soon
 from hopper_ros.node import LifecycleNode
 from hopper_ros.parameters import declare_config
@@ -63,9 +71,11 @@ class HardwareNode(LifecycleNode, Generic[D, K]):
     DEVICE = "device"
 
     def __init__(self, name: str, config: type[K], **kwargs: Any) -> None:
+        kwargs.setdefault("enable_communication_interface", False)
         super().__init__(name, **kwargs)
         #: The node's own parameters (read-only while it runs), declared from ``config``.
         self.node_config: K = declare_config(self, config)
+        self.auth = NodeAuth(self, signs=True)
         self._group = MutuallyExclusiveCallbackGroup()
         self._service_group = ReentrantCallbackGroup()  # services wait; nothing else does
         self._wall = SystemClock()
@@ -211,3 +221,4 @@ class HardwareNode(LifecycleNode, Generic[D, K]):
                 self.destroy_service(e)
         self._owned = []
         self._diag_pub = None
+        self.auth.guard.flush()

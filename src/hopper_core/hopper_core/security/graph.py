@@ -44,7 +44,14 @@ PARAMETER_READ_SERVICES = (
 PARAMETER_WRITE_SERVICES = ("set_parameters", "set_parameters_atomically")
 #: The type description service every node serves since Jazzy (``~/get_type_description``).
 TYPE_DESCRIPTION_SERVICE = "get_type_description"
-NODE_SERVICES = (*PARAMETER_READ_SERVICES, *PARAMETER_WRITE_SERVICES, TYPE_DESCRIPTION_SERVICE)
+#: The signed way to change a live parameter (hopper_ros.auth.NodeAuth serves it on each node).
+LIVE_PARAMETERS_SERVICE = names.SET_LIVE_PARAMETERS
+NODE_SERVICES = (
+    *PARAMETER_READ_SERVICES,
+    *PARAMETER_WRITE_SERVICES,
+    TYPE_DESCRIPTION_SERVICE,
+    LIVE_PARAMETERS_SERVICE,
+)
 #: The services of an action, under ``<action>/_action/``.
 ACTION_SERVICES = ("send_goal", "get_result", "cancel_goal")
 ACTION_TOPICS = ("status", "feedback")

@@ -9,7 +9,8 @@ permissions, and the domain's governance, as DDS Security XML (OMG DDS Security 
   every topic and call the read-only parameter services of the stack's nodes.
 - The observer (``/hopper/observer``: the bridge, ``hopper topic echo``) may only subscribe.
 - Nobody may call a node's ``set_parameters``: a live parameter changes through a signed
-  request (#23 item 1), never through rclpy's unsigned parameter services.
+  request (#23 item 1), never through rclpy's unsigned parameter services; the operator may
+  call each node's ``~/set_live_parameters`` (the node checks its signature).
 - Governance: only authenticated participants, join access control, discovery and liveliness
   encrypted, RTPS messages signed, every topic's data and metadata encrypted with read and
   write access control.
@@ -27,6 +28,7 @@ from datetime import datetime
 
 from hopper_core import names
 from hopper_core.security.graph import (
+    LIVE_PARAMETERS_SERVICE,
     PARAMETER_EVENTS,
     PARAMETER_READ_SERVICES,
     ROSOUT,
@@ -117,7 +119,7 @@ def role_endpoints(role: str, graph: Sequence[GraphNode], namespace: str = "") -
     for a in actions:
         e.action_client(resolve(a, namespace))
     for n in graph:
-        for s in (*PARAMETER_READ_SERVICES, TYPE_DESCRIPTION_SERVICE):
+        for s in (*PARAMETER_READ_SERVICES, TYPE_DESCRIPTION_SERVICE, LIVE_PARAMETERS_SERVICE):
             e.call(resolve(f"~/{s}", namespace, n.name))
     return e
 
