@@ -43,10 +43,9 @@ def _slot_value(slot: Any, seed: int, label: str) -> Any:
         return [_slot_value(slot.value_type, seed + i, label) for i in range(slot.size)]
     if isinstance(slot, (d.UnboundedSequence, d.BoundedSequence)):
         n = 3 if isinstance(slot, d.UnboundedSequence) else min(3, slot.maximum_size)
-        values = [_slot_value(slot.value_type, seed + i, label) for i in range(n)]
-        if values and isinstance(values[0], bytes):
-            return b"".join(values)
-        return values
+        # An octet sequence as rclpy hands one back (a list of one-byte bytes), so a message
+        # compares equal after crossing processes (rcl_interfaces/ParameterValue has one).
+        return [_slot_value(slot.value_type, seed + i, label) for i in range(n)]
     raise TypeError(f"no sample for slot type {slot!r}")
 
 

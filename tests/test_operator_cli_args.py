@@ -84,3 +84,42 @@ def test_status_says_the_energy_verdict_its_reason_and_when() -> None:
     )
     none = {"hop_allowed": None, "energy_reason": "", "next_hop_in_s": math.nan}
     assert energy_text(none) == "energy: unknown (no power/budget heard)"
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["hop"],
+        ["charge", "0.3"],
+        ["abort"],
+        ["goto", "1", "2"],
+        ["param", "set", "cycle", "a", "1"],
+    ],
+    ids=lambda c: c[0],
+)
+def test_a_signed_command_without_a_key_is_a_usage_error_before_anything_is_sent(
+    command: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import rclpy
+
+    from hopper_tools.cli import main
+
+    monkeypatch.delenv("HOPPER_KEY", raising=False)
+    monkeypatch.delenv("HOPPER_AUTH_DIR", raising=False)
+    assert main(command) == 64
+    err = capsys.readouterr().err
+    assert "--key FILE" in err and "$HOPPER_KEY" in err and "$HOPPER_AUTH_DIR" in err
+    assert not rclpy.ok()  # no ROS context was made: nothing was sent
+
+
+def test_a_key_file_that_does_not_load_is_a_usage_error(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import rclpy
+
+    from hopper_tools.cli import main
+
+    monkeypatch.setenv("HOPPER_KEY", "/nonexistent/hopper-key.yaml")
+    assert main(["--timeout", "1", "reset"]) == 64
+    assert "HOPPER_KEY" in capsys.readouterr().err
+    assert not rclpy.ok()

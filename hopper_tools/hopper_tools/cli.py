@@ -45,7 +45,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import BatteryState
 
 from hopper_core import names
-from hopper_core.auth import KeyFileError, Signer
+from hopper_core.auth import KeyFileError, Signer, load_key
 from hopper_core.auth.receiver import AUTH_DIR_ENV, KEY_ENV, signer_for
 from hopper_core.cycle import requests
 from hopper_core.cycle.machine import ErrorCode, Phase
@@ -764,22 +764,22 @@ def _main(argv: list[str]) -> int:
     if signing and not key:
         print(f"hopper: error: {no_key_text()}", file=sys.stderr)
         return EXIT_USAGE
+    if key:
+        try:
+            load_key(key)  # a key that does not load: said before any ROS is started
+        except KeyFileError as e:
+            print(f"hopper: error: --key / ${KEY_ENV}: {e}", file=sys.stderr)
+            return EXIT_USAGE
     # No rclpy SIGINT handler: Ctrl-C must reach the command (a hop aborts).
     rclpy.init(args=["hopper", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     if args.command == "topic":
         try:
-            return topic.run(args, out)
+            return topic.run(args, out, key_file(args) if args.action == "pub" else "")
         finally:
             rclpy.try_shutdown()
     client = OperatorClient(args.timeout)
     if key:
-        try:
-            client.use_key(key)
-        except KeyFileError as e:
-            client.destroy_node()
-            rclpy.try_shutdown()
-            print(f"hopper: error: --key / ${KEY_ENV}: {e}", file=sys.stderr)
-            return EXIT_USAGE
+        client.use_key(key)
     handlers: dict[str, Callable[[OperatorClient, Out, argparse.Namespace], int]] = {
         "status": cmd_status,
         "hop": cmd_hop,

@@ -20,8 +20,10 @@ import rclpy
 import yaml
 from rclpy.executors import ExternalShutdownException
 
+from hopper_core.auth.receiver import signer_for
 from hopper_core.cycle.machine import ErrorCode
 from hopper_ros import qos
+from hopper_ros.auth import sign_into, wall_now
 from hopper_ros.msgconv import fill, message_class, to_data
 from hopper_ros.node import Node
 from hopper_tools.common import EXIT_UNAVAILABLE, Out, UnavailableError
@@ -93,8 +95,14 @@ class TopicToolNode(Node):
         *,
         rate_hz: float,
         count: int,
+        key_file: str = "",
     ) -> int:
+        """``key_file``: sign each message of a type with an ``auth`` field (for ``topic``,
+        the robot's namespace as this node's); unsigned without one, and the stack drops it."""
         cls = message_class(type_name)
+        signer = None
+        if key_file and "auth" in cls.get_fields_and_field_types():
+            signer = signer_for(key_file, None, self.get_namespace(), wall_now(), block=16)
         # A stack topic with the stack's QoS (a latched one stays latched), any other volatile.
         publisher = self.create_publisher(cls, topic, qos.PROFILES.get(topic, qos.DEPTH))
         sent = 0
@@ -106,6 +114,8 @@ class TopicToolNode(Node):
             msg = fill(cls(), data)
             if "header" in msg.get_fields_and_field_types():
                 msg.header.stamp = self.get_clock().now().to_msg()
+            if signer is not None:
+                sign_into(signer, topic.lstrip("/"), msg)
             publisher.publish(msg)
             sent += 1
             if count > 0 and sent >= count:
@@ -142,9 +152,9 @@ def add_parser(commands: Any, parser_class: type[argparse.ArgumentParser]) -> No
     a.add_argument("--count", type=int, default=1, help="messages to send (0 = until Ctrl-C)")
 
 
-def run(args: argparse.Namespace, out: Out) -> int:
+def run(args: argparse.Namespace, out: Out, key_file: str = "") -> int:
     """``hopper topic ACTION``: rclpy is initialised by the caller; ``args.timeout`` bounds the
-    wait for a publisher."""
+    wait for a publisher; ``key_file`` signs what ``pub`` sends (a type with ``auth``)."""
     node = TopicToolNode()
     try:
         if args.action == "list":
@@ -161,7 +171,15 @@ def run(args: argparse.Namespace, out: Out) -> int:
         data = yaml.safe_load(args.values) or {}
         if not isinstance(data, dict):
             raise ValueError(f"values must be a YAML mapping, got {args.values!r}")
-        return node.pub(out, args.topic, args.type, data, rate_hz=args.rate, count=args.count)
+        return node.pub(
+            out,
+            args.topic,
+            args.type,
+            data,
+            rate_hz=args.rate,
+            count=args.count,
+            key_file=key_file,
+        )
     except UnavailableError as e:
         return out.error(EXIT_UNAVAILABLE, str(e), "hopper topic")
     except ValueError as e:

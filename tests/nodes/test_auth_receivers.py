@@ -4,6 +4,7 @@ parameter gate refuses an rclpy set and passes a signed ~/set_live_parameters.""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -23,6 +24,7 @@ from hopper_control.monitor import MonitorNode
 from hopper_control.servo_driver import ServoDriverNode
 from hopper_core import names
 from hopper_core.auth.gate import UNSIGNED_SET
+from hopper_core.eventlog import read_events
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
@@ -70,7 +72,7 @@ def refused(response: Any, check: str) -> None:
 
 # ----- the cycle ------------------------------------------------------------------------------
 @pytest.fixture
-def cycle_rig(ros_context: Context, executor: SingleThreadedExecutor) -> Any:
+def cycle_rig(ros_context: Context, executor: SingleThreadedExecutor, tmp_path: Path) -> Any:
     table = fast_servo_table(4.0)
     sim = SimNode(
         context=ros_context,
@@ -84,6 +86,7 @@ def cycle_rig(ros_context: Context, executor: SingleThreadedExecutor) -> Any:
         parameter_overrides=[
             Parameter("use_sim_time", value=True),
             Parameter("servo_table", value=table),
+            Parameter("event_log", value=str(tmp_path / "events.jsonl")),
         ],
     )
     probe = Node("auth_probe", context=ros_context)
@@ -128,6 +131,17 @@ def test_cycle_services_refuse_unsigned_and_wrongly_signed_requests(
     counts = cycle._auth.guard.refused
     assert counts[f"{interface}: malformed"] == 1 and counts[f"{interface}: bad mac"] == 2
     assert counts[f"{interface}: role"] == 2 and counts[f"{interface}: replay"] == 1
+    # each refusal in the event log, with its code, its words, the interface and the check
+    assert spin_until(executor, lambda: cycle._events.queued == 0, 10.0)
+    refusals = [
+        e for e in read_events(cycle_rig_log(cycle)) if e["kind"] == "refusal" and "check" in e
+    ]
+    assert [(e["interface"], e["check"]) for e in refusals][:2] == [
+        (interface, "malformed"),
+        (interface, "bad mac"),
+    ]
+    assert all(e["code"] == ErrorCode.UNAUTHORIZED for e in refusals)
+    assert len(refusals) == 7
 
 
 def test_cycle_refuses_an_unsigned_hop_goal_before_the_supervisor(
@@ -162,24 +176,26 @@ def test_cycle_drops_unsigned_teleop_and_a_strangers_streams(
     board = probe.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE))
     servos = probe.create_publisher(ServoStates, names.SERVO_STATES, qos.of(names.SERVO_STATES))
     guard = cycle._auth.guard
-    for i in range(20):
+    sent = [0]
+
+    def flood() -> bool:
+        """One of each (best effort streams drop some on a busy machine): True once the cycle
+        has refused ten of each."""
+        sent[0] += 1
         cmd = TeleopCommand(
-            sequence=i + 1, action=TeleopCommand.ACTION_CHARGE, charge_level=1.0, deadman=True
+            sequence=sent[0], action=TeleopCommand.ACTION_CHARGE, charge_level=1.0, deadman=True
         )
         cmd.header.stamp = probe.get_clock().now().to_msg()
         teleop.publish(cmd)
         board.publish(BoardState(link_up=False))  # would latch FAULT "board link down"
         servos.publish(ServoStates())
-        spin_until(executor, lambda: False, 0.05)
-    assert spin_until(
-        executor,
-        lambda: (
-            guard.refused[f"{names.TELEOP}: malformed"] >= 10
-            and guard.refused[f"{names.BOARD_STATE}: malformed"] >= 10
-            and guard.refused[f"{names.SERVO_STATES}: malformed"] >= 10
-        ),
-        10.0,
-    ), dict(guard.refused)
+        spin_until(executor, lambda: False, 0.02)
+        return all(
+            guard.refused[f"{topic}: malformed"] >= 10
+            for topic in (names.TELEOP, names.BOARD_STATE, names.SERVO_STATES)
+        )
+
+    assert spin_until(executor, flood, 30.0), dict(guard.refused)
     n = len(states)
     assert spin_until(executor, lambda: len(states) > n + 5, 10.0)
     last = states[-1]
@@ -188,6 +204,10 @@ def test_cycle_drops_unsigned_teleop_and_a_strangers_streams(
 
 
 # ----- the hardware nodes and the simulator -----------------------------------------------------
+def cycle_rig_log(cycle: CycleNode) -> Path:
+    return Path(str(cycle.get_parameter("event_log").value))
+
+
 def _no_device_params() -> list[Parameter]:
     # no port: the node never connects; the refusal comes before anything reaches the worker
     return [Parameter("autostart", value=False)]

@@ -82,8 +82,8 @@ class NodeAuth:
     ``signs``: the node signs what it publishes (its own key, ``auth.key_file``; else the file
     the environment variable ``key_env`` names, else the development directory's). ``checks``
     False: the node only signs (teleop, the mission: no key table needed). ``on_refusal``
-    (interface, error) is called for every refusal, after the log line (the cycle writes it to
-    its event log)."""
+    (interface, error) is called for every refused request and for the first refused stream
+    message of each cause, after the log line (the cycle writes it to its event log)."""
 
     def __init__(
         self,
@@ -126,16 +126,22 @@ class NodeAuth:
     ) -> AuthError | None:
         """None if ``request`` (a service request or a goal) is signed by an accepted key for
         ``interface``; else the refusal (logged once per cause, counted)."""
-        return self._refuse(self.guard.check_request, interface, request, roles)
+        return self._refuse(self.guard.check_request, interface, request, roles, stream=False)
 
     def refuse_stream(
         self, interface: str, msg: Any, roles: Collection[Role] = NODE
     ) -> AuthError | None:
         """None if a stream's ``msg`` is signed by an accepted key; else the refusal."""
-        return self._refuse(self.guard.check_stream, interface, msg, roles)
+        return self._refuse(self.guard.check_stream, interface, msg, roles, stream=True)
 
     def _refuse(
-        self, check_: Callable[..., Any], interface: str, msg: Any, roles: Collection[Role]
+        self,
+        check_: Callable[..., Any],
+        interface: str,
+        msg: Any,
+        roles: Collection[Role],
+        *,
+        stream: bool,
     ) -> AuthError | None:
         if not self.guard.required:
             return None
@@ -148,11 +154,14 @@ class NodeAuth:
             error = AuthError(Check.MALFORMED, f"{type(e).__name__}: {e}")
             self.guard.refused[f"{interface}: {error.check.value}"] += 1
             self.guard.last_refusal = f"{interface}: {error}"
-        if self.guard.first_of_its_cause(interface, error):
+        first = self.guard.first_of_its_cause(interface, error)
+        if first:
             self.node.get_logger().warning(
                 f"refused on {interface}: {error} (counted from now on, logged once per cause)"
             )
-        if self._on_refusal is not None:
+        # Every refused request; of a stream the first of each cause (a flood is counted, not
+        # written line by line).
+        if self._on_refusal is not None and (first or not stream):
             self._on_refusal(interface, error)
         return error
 
