@@ -14,6 +14,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from hopper_core.auth import canonical
 from hopper_core.auth.canonical import (
     MAGIC,
     Array,
@@ -208,6 +209,8 @@ def test_a_misfit_names_its_field(field_type: FieldType, value: object, words: s
     with pytest.raises(CanonicalError, match=words) as e:
         encode(s, {"f": value})
     assert str(e.value).startswith("f")
+    with pytest.raises(Exception):  # noqa: B017 - the compiled encoder never takes it
+        canonical._compile(s)({"f": value}, bytearray())
 
 
 def test_a_missing_field_is_named() -> None:
@@ -387,6 +390,18 @@ def test_decoding_inverts_the_encoding(data: st.DataObject) -> None:
     s = data.draw(schemas)
     value = data.draw(_values(s))
     assert decode(s, encode(s, value)) == _bits(s, value)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.data())
+def test_the_compiled_encoder_gives_the_general_encoders_bytes(data: st.DataObject) -> None:
+    """encode runs a compiled encoder first (the 50 Hz streams): same bytes as the general one."""
+    s = data.draw(schemas)
+    value = data.draw(_values(s))
+    general, fast = bytearray(), bytearray()
+    canonical._encode(s, value, general)
+    canonical._compile(s)(value, fast)
+    assert bytes(fast) == bytes(general)
 
 
 @settings(max_examples=300, deadline=None)

@@ -128,6 +128,10 @@ class Struct:
     name: str
     fields: tuple[tuple[str, FieldType], ...]
     fingerprint: bytes = field(init=False, repr=False, compare=False)
+    #: The compiled encoder (:func:`_compile`), made on the first :func:`encode`.
+    compiled: Callable[[object, bytearray], None] | None = field(
+        init=False, repr=False, compare=False, default=None
+    )
 
     def __post_init__(self) -> None:
         names = [n for n, _ in self.fields]
@@ -342,11 +346,97 @@ def _encode(t: FieldType, value: object, out: bytearray) -> None:
                 raise
 
 
+_Encoder: TypeAlias = Callable[[object, bytearray], None]
+
+
+def _compile(t: FieldType) -> _Encoder:
+    """An encoder of ``t`` specialised once: the common values (a Python bool, int, float,
+    str; a message's attributes) packed without :func:`_encode`'s dispatch; anything else
+    through :func:`_encode`'s own functions. It raises on any value it does not take as it is
+    (:func:`encode` then runs :func:`_encode` from the start, which gives the bytes or the error:
+    the two agree by construction, tests/core/test_auth_canonical.py checks it). The streams
+    are signed and checked at 50 Hz: this is what makes them cheap."""
+    if isinstance(t, Primitive):
+        fmt, pack = _FORMATS[t.type_name], _PACKERS[t.type_name].pack
+        if fmt == "?":
+
+            def boolean(v: object, out: bytearray) -> None:
+                if v is True:
+                    out.append(1)
+                elif v is False:
+                    out.append(0)
+                else:
+                    _encode_primitive(t, v, out)
+
+            return boolean
+        exact: type = float if fmt in _FLOATS else int
+
+        def number(v: object, out: bytearray) -> None:
+            if type(v) is exact:
+                out += pack(v)
+            else:
+                _encode_primitive(t, v, out)
+
+        return number
+    if isinstance(t, Text):
+        if t.bound is not None:
+            return lambda v, out: _encode_text(t, v, out)
+
+        def text(v: object, out: bytearray) -> None:
+            if type(v) is not str:
+                _encode_text(t, v, out)
+                return
+            raw = v.encode("utf-8")
+            out += _U32.pack(len(raw))
+            out += raw
+
+        return text
+    if isinstance(t, Array):
+        element, fixed, bound = _compile(t.element), t.fixed, t.bound
+
+        def array(v: object, out: bytearray) -> None:
+            items = _items(v)
+            if fixed is not None:
+                if len(items) != fixed:
+                    raise _MisfitError("length")
+            else:
+                if (bound is not None and len(items) > bound) or len(items) > 0xFFFFFFFF:
+                    raise _MisfitError("length")
+                out += _U32.pack(len(items))
+            for x in items:
+                element(x, out)
+
+        return array
+    fields = tuple((name, _compile(ft)) for name, ft in t.fields)
+
+    def message(v: object, out: bytearray) -> None:
+        if v is None:
+            raise _MisfitError("missing message")
+        if isinstance(v, Mapping):
+            for name, enc in fields:
+                enc(v[name], out)
+        else:
+            for name, enc in fields:
+                enc(getattr(v, name), out)
+
+    return message
+
+
 def encode(schema: Struct, value: object) -> bytes:
     """The canonical bytes of ``value`` (a mapping, a dataclass or an object with attributes)
     under ``schema``; CanonicalError, naming the field, if it does not fit."""
     if dataclasses.is_dataclass(value) and isinstance(value, type):
         raise CanonicalError("encode a dataclass instance, not the class")
+    fast = schema.compiled
+    if fast is None:
+        fast = _compile(schema)
+        object.__setattr__(schema, "compiled", fast)
+    out = bytearray()
+    try:
+        fast(value, out)
+        return bytes(out)
+    except Exception:  # the general encoder below gives the bytes, or says what does not fit
+        pass
     out = bytearray()
     try:
         _encode(schema, value, out)
