@@ -97,7 +97,9 @@ def main() -> None:
 
     def verify_all(seen: Callable[[], SeenCounters]) -> tuple[Callable[[int], object], Run]:
         def setup(n: int) -> object:
-            verifier = Verifier(keys, seen(), "/", time.time)  # started before the signing
+            # started before the signing; a window of an hour: the written-through run takes
+            # seconds on a busy disk, and this measures the cost, not the freshness
+            verifier = Verifier(keys, seen(), "/", time.time, window_s=3600.0)
             return verifier, signed(n)
 
         def run(prepared: object) -> None:
