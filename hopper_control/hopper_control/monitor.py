@@ -87,6 +87,9 @@ class MonitorNode(Node):
         }
         period = c.diagnostics_period_s
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        # Before the subscriptions (a verifier accepts what was signed since it started, after a
+        # restart): a stranger's stream is dropped before it counts, neither health nor rate his.
+        self._auth = NodeAuth(self)
         self.create_subscription(
             ServoStates, names.SERVO_STATES, self._on_servo_states, qos.of(names.SERVO_STATES)
         )
@@ -97,8 +100,6 @@ class MonitorNode(Node):
             DiagnosticArray, names.DIAGNOSTICS, qos.of(names.DIAGNOSTICS)
         )
         self.create_timer(period, self._publish_diagnostics, clock=self._steady)
-        # A stranger's stream is dropped before it counts: neither health nor rate is his.
-        self._auth = NodeAuth(self)
         self._auth.gate_parameters()  # after the last declaration
 
     def _now_s(self) -> float:

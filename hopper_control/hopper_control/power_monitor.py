@@ -139,6 +139,10 @@ class PowerMonitorNode(Node):
         self._writer = BackgroundWriter("power-durable", self.get_logger().error)
         self._gate_error = ""
 
+        # board/state checked (a stranger's feeds no charge estimate), power/budget signed (the
+        # cycle gates the hop on it); its parameters change only through a signed request. Made
+        # before the subscription: a verifier accepts what was signed since it started.
+        self._auth = NodeAuth(self, signs=True)
         self.create_subscription(
             BoardState, names.BOARD_STATE, self._on_board_state, qos.of(names.BOARD_STATE)
         )
@@ -154,9 +158,6 @@ class PowerMonitorNode(Node):
             DiagnosticArray, names.DIAGNOSTICS, qos.of(names.DIAGNOSTICS)
         )
         self.create_timer(1.0 / rate, self._publish)
-        # board/state checked (a stranger's feeds no charge estimate), power/budget signed (the
-        # cycle gates the hop on it); its parameters change only through a signed request.
-        self._auth = NodeAuth(self, signs=True)
         self._auth.gate_parameters()  # after the last declaration
 
     def _restore(self) -> None:

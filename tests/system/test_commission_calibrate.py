@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import re
 import signal
 import subprocess
@@ -152,6 +153,9 @@ def test_calibrate_recovers_the_worlds_mechanism_and_preflight_checks_its_file(
     assert summary is not None and summary.group(1) == "0", text
 
 
+_AUTH = Path(os.environ.get("HOPPER_AUTH_DIR", "/nonexistent"))
+
+
 def test_the_robot_profile_loads_the_calibration_into_its_nodes(
     ros_context: Context, tmp_path: Path
 ) -> None:
@@ -185,8 +189,14 @@ def test_the_robot_profile_loads_the_calibration_into_its_nodes(
             node_name, _, name = key.rpartition(".")
             if node_name in ("", spec.name):
                 params[name] = value
-        # Built unconfigured, and writing no state into the home directory.
+        # Built unconfigured, and writing no state into the home directory (nor reading the
+        # robot's keys from it: the test run's development keys).
         params |= {"autostart": False, "state_file": "", "event_log": ""}
+        params |= {
+            "auth.key_table": str(_AUTH / "table.yaml"),
+            "auth.key_file": str(_AUTH / "node.yaml"),
+            "auth.counter_dir": str(_AUTH / "counters"),
+        }
         node = node_class(spec.name)(
             context=ros_context,
             parameter_overrides=[Parameter(k, value=v) for k, v in params.items()],
