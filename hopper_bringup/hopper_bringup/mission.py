@@ -9,8 +9,14 @@ It waits for the sun (issue 26): before each hop, while the power monitor's ``po
 says no hop is allowed and when one will be (``time_to_next_hop``: the energy planner's
 ``until_s``, a wait or a hibernation until first light), it does not ask; a hop the cycle refuses
 with ENERGY_LOW is asked again once the budget's time has passed. Those waits are on the node's
-clock (sim time in the simulator), at most ``energy_wait_max_s`` per hop; a budget that never
+clock (sim time in the simulator), at most ``energy_wait_max_s`` per hop. After the planner
+says HIBERNATE (``EnergyBudget.decision``) nothing is asked until it says hop: a
+hibernating robot's budget knows no charge (the board has cut the companion). A budget that never
 allows a hop (no time) ends the mission as a refusal did before.
+
+With ``end_after_s`` the mission has an end in time (the lunar profile's lunation): when the
+node clock passes it, the mission is over, done if every hop it flew succeeded, however many of
+the plan's hops the sun paid for by then (a goal hopped toward as the energy allows).
 
 The exit status says whether the mission was flown: 0 only when every hop succeeded; 1 when a
 hop was rejected, refused or failed (the mission stops there, the log says which hop and why),
@@ -85,6 +91,15 @@ class MissionConfig:
         1e9,
     )
 
+    end_after_s: float = param(
+        0.0,
+        "s",
+        "the mission ends at this node-clock time (sim time in the simulator), done if every hop "
+        "flown by then succeeded; 0 = when the plan's hops are done",
+        0.0,
+        1e9,
+    )
+
     def __post_init__(self) -> None:
         check(self)
         if len(self.headings) != len(self.charge_levels):
@@ -106,6 +121,11 @@ class MissionNode(Node):
         headings, charges = list(c.headings), list(c.charge_levels)
         self._server_timeout_s = c.server_timeout_s
         self._energy_wait_max_s = c.energy_wait_max_s
+        self._end_after_s = c.end_after_s
+        self._ended = False  # the node clock passed end_after_s
+        self._result_s: float | None = None  # node clock of the last result, until a budget
+        self._asleep = False  # the planner's last decision was HIBERNATE
+        self._asleep_said = False
         self._budget: EnergyBudget | None = None
         self._sun_until_s: float | None = None  # node clock: no hop asked before this
         self._sun_since_s: float | None = None  # node clock: this hop's wait for the sun began
@@ -146,9 +166,8 @@ class MissionNode(Node):
     @property
     def completed(self) -> bool:
         """Every hop of the plan done with code 0."""
-        return len(self._results) == len(self._plan) and all(
-            code == 0 for code, _, _ in self._results
-        )
+        flown = len(self._results) == len(self._plan) or self._ended
+        return flown and all(code == 0 for code, _, _ in self._results)
 
     def _fail(self, reason: str) -> None:
         """Stop the mission: one error line (one call site, one severity) and ``finished``."""
@@ -178,6 +197,12 @@ class MissionNode(Node):
 
     def _on_budget(self, msg: EnergyBudget) -> None:
         self._budget = msg
+        if msg.decision == EnergyBudget.DECISION_HIBERNATE:
+            self._asleep = True
+        elif msg.decision == EnergyBudget.DECISION_HOP or msg.hop_allowed:
+            # Only a hop ends it: a WAIT between the ACK and the cut (the planner's words
+            # flicker at dusk and dawn) must not let a hop be asked of a robot being cut.
+            self._asleep = self._asleep_said = False
 
     def _clock_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -191,7 +216,10 @@ class MissionNode(Node):
         now = self._clock_s()
         if self._sun_since_s is None:
             self._sun_since_s = now
-        until = now + max(float(b.time_to_next_hop), 1.0)  # at least a second: a fresh budget
+        # From the budget's own stamp: read a leap of the simulator's clock late, now + T
+        # would wait that leap again. At least a second from now: a fresh budget.
+        stamp = b.header.stamp.sec + b.header.stamp.nanosec * 1e-9
+        until = max(stamp + float(b.time_to_next_hop), now + 1.0)
         if until - self._sun_since_s > self._energy_wait_max_s:
             return False
         self._sun_until_s = until
@@ -201,17 +229,55 @@ class MissionNode(Node):
         )
         return True
 
+    def _stale_budget(self) -> bool:
+        """After a hop, wait for a budget stamped after its result: the one held was computed
+        before the hop, and would let the next hop start inside the planner's cadence."""
+        if self._result_s is None:
+            return False
+        b = self._budget
+        if b is not None and b.header.stamp.sec + b.header.stamp.nanosec * 1e-9 > self._result_s:
+            self._result_s = None
+            return False
+        return True
+
     def _sun_holds(self) -> bool:
         """True while a wait for the sun holds the next hop."""
         if self._sun_until_s is not None:
             if self._clock_s() < self._sun_until_s:
                 return True
             self._sun_until_s = None
+        if self._asleep:
+            return self._wait_asleep()
         b = self._budget
         return b is not None and not b.hop_allowed and self._wait_for_sun("the budget")
 
+    def _wait_asleep(self) -> bool:
+        """The planner said HIBERNATE: the robot sleeps (its budget knows no charge while the
+        board has cut the companion) until the planner says hop; at most
+        ``energy_wait_max_s`` for one hop."""
+        now = self._clock_s()
+        if self._sun_since_s is None:
+            self._sun_since_s = now
+        if now - self._sun_since_s > self._energy_wait_max_s:
+            return False
+        if not self._asleep_said:
+            self._asleep_said = True
+            self.get_logger().info(
+                f"hop {len(self._results) + 1}/{len(self._plan)} waits: the robot hibernates "
+                "until the planner says hop"
+            )
+        return True
+
     def _next(self) -> None:
         if self.finished:
+            return
+        if self._end_after_s > 0.0 and not self._busy and self._clock_s() >= self._end_after_s:
+            self._ended = self.finished = True
+            done = sum(1 for code, _, _ in self._results if code == 0)
+            self.get_logger().info(
+                f"mission over at {self._clock_s():.0f} s (node clock): {done} hop(s) flown of "
+                f"{len(self._plan)} planned"
+            )
             return
         if self._busy:
             waited = self._steady.now().nanoseconds * 1e-9 - self._hop_started_s
@@ -226,6 +292,9 @@ class MissionNode(Node):
             self._ready_since_s is not None and now - self._ready_since_s >= self._start_delay_s
         )
         if not self._client.server_is_ready() or not ready or not settled:
+            if self._results and self._asleep and self._wait_asleep():
+                self._waited_s = 0.0  # a hibernating robot is not ready, and need not be
+                return
             if self._waited_s == 0.0:  # once, from the first tick: the mission is running
                 self.get_logger().info(
                     f"{len(self._plan)} hop(s) planned; waiting for the hop server and a ready "
@@ -241,6 +310,8 @@ class MissionNode(Node):
         index = len(self._results)
         if index >= len(self._plan):
             self.finished = True
+            return
+        if self._stale_budget():
             return
         if self._sun_holds():
             self._waited_s = 0.0  # waiting for the sun is not waiting for the server
@@ -290,6 +361,8 @@ class MissionNode(Node):
             self._busy = False  # the same hop again, once the sun has paid for it
             return
         self._sun_since_s = None
+        if self._budget is not None:  # (a stack without a power monitor asks on at once)
+            self._result_s = self._clock_s()
         self._results.append((result.error_code, result.error_msg, result.landed_upright))
         self._hops.append(result)
         self._busy = False
@@ -307,6 +380,8 @@ class MissionNode(Node):
         done = sum(1 for code, _, _ in self._results if code == 0)
         ranges = ", ".join(f"{r.range:.2f}" for r in self._simulated)
         text = f"{done}/{len(self._plan)} hops done; simulated ranges [{ranges}] m"
+        if self._ended:
+            text += f" (the mission's end at {self._end_after_s:.0f} s of node clock)"
         if self._failed:
             return f"{text} (FAILED: {self.reason})\n" + hop_table(self._hops, self._simulated)
         if not self.completed:

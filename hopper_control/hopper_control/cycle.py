@@ -23,15 +23,13 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Odometry
-from nav_msgs.msg import Path as PathMsg
 from rclpy.action import CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.subscription import MessageInfo
 
+import hopper_msgs.srv
 from hopper_core import names
 from hopper_core.auth import AuthError
 from hopper_core.cycle import CycleConfig, Operation, Outcome
@@ -54,10 +52,7 @@ from hopper_msgs.msg import (
     BoardState,
     EnergyBudget,
     ErrorCode,
-    HopperState,
-    ServoCommands,
     ServoStates,
-    TakeoffReport,
     TeleopCommand,
 )
 from hopper_msgs.srv import Abort, Charge, Discharge, Release, Reset, SelfRight, Steer
@@ -65,19 +60,18 @@ from hopper_ros import coro
 from hopper_ros.auth import NODE, OPERATOR, NodeAuth
 from hopper_ros.convert import (
     board_reading_or_why,
-    servo_commands,
+    budget_verdict,
+    hibernate_request_msg,
     servo_reading,
 )
 from hopper_ros.convert_cycle import (
-    diagnostics,
     hop_feedback,
     hop_result,
-    hopper_state,
     prediction_report,
     teleop_input,
 )
-from hopper_ros.convert_nav import odometry_msg, path_msg
 from hopper_ros.coro import Signal
+from hopper_ros.cycle_outputs import CycleOutputs
 from hopper_ros.durable import EventLogWriter
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
@@ -121,18 +115,10 @@ class CycleNode(Node):
         self.subscribe(ServoStates, names.SERVO_STATES, self._on_servos)
         self.subscribe(TeleopCommand, names.TELEOP, self._on_teleop)
         self.subscribe(EnergyBudget, names.BUDGET, self._on_budget)
-        self._commands_pub = self.publisher(
-            ServoCommands,
-            names.SERVO_COMMANDS,
-            event_callbacks=PublisherEventCallbacks(
-                matched=self._on_commands_matched, use_default_callbacks=False
-            ),
+        self._out = CycleOutputs(self, self.supervisor, self._auth, self._on_commands_matched)
+        self._hibernate_client = self.create_client(
+            hopper_msgs.srv.Hibernate, names.BOARD_HIBERNATE
         )
-        self._state_pub = self.publisher(HopperState, names.HOPPER_STATE)
-        self._takeoff_pub = self.publisher(TakeoffReport, names.TAKEOFF)
-        self._diag_pub = self.publisher(DiagnosticArray, names.DIAGNOSTICS)
-        self._odom_pub = self.publisher(Odometry, names.ODOM)
-        self._path_pub = self.publisher(PathMsg, names.PATH)
         # Services await the supervisor's outcome as coroutines, in a reentrant group of their
         # own: nothing they do holds the control timer or the sensors.
         services = ReentrantCallbackGroup()
@@ -156,7 +142,7 @@ class CycleNode(Node):
             goal_callback=lambda _goal: GoalResponse.ACCEPT,  # refusals abort with their code
             cancel_callback=self._on_hop_cancel,
         )
-        self.create_timer(1.0, self._publish_odometry)
+        self.create_timer(1.0, self._out.odometry)
         self._tick_timer = self.create_timer(self.supervisor.control_period_s, self._control)
         # The supervisor's watchdog: if the node clock (a simulator's /clock) stops, the control
         # tick stops with it; this steady timer then runs it, so stale inputs still fault.
@@ -164,7 +150,7 @@ class CycleNode(Node):
             self.create_timer(self.supervisor.control_period_s, self._watchdog, clock=self._steady)
         # Until start-up is over, say what it waits for on the steady clock too.
         self._startup_timer = self.create_timer(0.5, self._start_up_status, clock=self._steady)
-        self.create_timer(1.0, self._publish_diagnostics)
+        self.create_timer(1.0, self._out.diagnostics)
         self.create_timer(0.5, self._wake.wake)  # Hop feedback at least at 2 Hz
         self._auth.gate_parameters()  # after the last declaration
 
@@ -180,8 +166,7 @@ class CycleNode(Node):
         """Carry out what the supervisor asked for (see Effects)."""
         sup = self.supervisor
         fx: Effects = sup.take_effects()
-        if fx.commands:
-            self._publish_setpoints(fx.commands)
+        self._out.setpoints(fx.commands)
         for level, text in fx.logs:
             self.log_at(level, text)
         for line in fx.events:
@@ -190,9 +175,7 @@ class CycleNode(Node):
             waiter = self._waiters.pop(outcome.run_id, None)
             if waiter is not None and not waiter.done():
                 waiter.set_result(outcome)
-        now = self.get_clock().now().to_msg()
-        for p in fx.takeoffs:
-            self._takeoff_pub.publish(prediction_report(p, now))
+        self._out.takeoffs(fx.takeoffs)
         if fx.record is not None:
             # On this thread, not the writer's: the record must be on disk before the next
             # command goes out (a kill -9 in RELEASE must not lose the hop; fault matrix).
@@ -201,13 +184,16 @@ class CycleNode(Node):
             except OSError as e:
                 sup.record_not_written(f"durable state write failed: {e}")
         if fx.state:
-            self._publish_state(t or self._t())
+            self._out.state(t or self._t())
         if fx.odometry:
-            self._publish_odometry()
+            self._out.odometry()
         if fx.path:
-            self._publish_path()
+            self._out.path()
         if fx.phase_changed:
             self._wake.wake()
+        if fx.hibernate is not None:  # the night: its answer back to the supervisor
+            request = self._auth.sign(names.BOARD_HIBERNATE, hibernate_request_msg(fx.hibernate))
+            self.call_answered(self._hibernate_client, request, self._on_hibernated, "hibernate")
         sup.pace_ticks()
         self.retime(self._tick_timer, sup.tick_period_s)
 
@@ -227,25 +213,29 @@ class CycleNode(Node):
             response.phase = int(self.supervisor.ctl.phase)
         return True
 
-    def _on_board(self, msg: BoardState) -> None:
-        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
+    def _on_board(self, msg: BoardState, info: MessageInfo) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE, info) is not None:
             return  # a stranger's board/state latches nothing: the freshness runs on ours
         self.supervisor.on_board(board_reading_or_why(msg), self._t())
         self._apply()
 
-    def _on_servos(self, msg: ServoStates) -> None:
-        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE) is not None:
+    def _on_servos(self, msg: ServoStates, info: MessageInfo) -> None:
+        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE, info) is not None:
             return
         self.supervisor.on_servos([servo_reading(s) for s in msg.servos], self._t())
         self._apply()
 
-    def _on_budget(self, m: EnergyBudget) -> None:
-        if self._auth.refuse_stream(names.BUDGET, m, NODE) is not None:
+    def _on_budget(self, m: EnergyBudget, info: MessageInfo) -> None:
+        if self._auth.refuse_stream(names.BUDGET, m, NODE, info) is not None:
             return
-        self.supervisor.on_budget(bool(m.hop_allowed), self._t(), m.reason, m.time_to_next_hop)
+        self.supervisor.on_budget(t=self._t(), **budget_verdict(m))
 
-    def _on_teleop(self, msg: TeleopCommand) -> None:
-        if self._auth.refuse_stream(names.TELEOP, msg, OPERATOR) is not None:
+    def _on_hibernated(self, code: int, words: str) -> None:
+        self.supervisor.on_hibernate_answer(code, words, self._t())
+        self._apply()
+
+    def _on_teleop(self, msg: TeleopCommand, info: MessageInfo) -> None:
+        if self._auth.refuse_stream(names.TELEOP, msg, OPERATOR, info) is not None:
             return  # refreshes no deadman and no teleop timeout
         self.supervisor.on_teleop(teleop_input(msg), self._t())
         self._apply()
@@ -270,13 +260,7 @@ class CycleNode(Node):
         discovered late) gets the commands in force again: a command published before DDS
         matched the two is lost (volatile)."""
         if info.current_count_change > 0:
-            self._publish_setpoints(self.supervisor.commands_in_force())
-
-    def _publish_setpoints(self, setpoints: list[Any]) -> None:
-        if setpoints:
-            stamp = self.get_clock().now().to_msg()
-            msg = servo_commands(setpoints, stamp)
-            self._commands_pub.publish(self._auth.sign(names.SERVO_COMMANDS, msg))
+            self._out.setpoints(self.supervisor.commands_in_force())
 
     # ----- requests -----------------------------------------------------------------------
     def _begin(
@@ -297,7 +281,9 @@ class CycleNode(Node):
             response.charge_level = self.supervisor.ctl.charge_level
             response.spring_energy = self.supervisor.spring_energy_j()
             return response
-        charge = self.supervisor.charge_run(request.charge_level, self._t())
+        charge = self.supervisor.charge_run(
+            request.charge_level, self._t(), request.override_energy
+        )
         self._apply()
         result = await self._steps.run(charge)
         response.error_code, response.error_msg = result.error_code, result.error_msg
@@ -398,7 +384,7 @@ class CycleNode(Node):
                 )
             )
         try:
-            run_ = sup.hop_goal(goal.heading, goal.target, goal.charge_level, goal.range, self._t())
+            run_ = sup.hop_goal_of(goal, self._t())
             self._apply()
             if not run_.done:
                 self._hop_goal = goal_handle
@@ -435,32 +421,6 @@ class CycleNode(Node):
         else:
             goal_handle.abort()
         return hop_result(view)
-
-    # ----- outputs ------------------------------------------------------------------------
-    def _publish_state(self, t: Clocks) -> None:
-        self._state_pub.publish(
-            hopper_state(self.supervisor.state(t), self.get_clock().now().to_msg())
-        )
-        self.supervisor.state_sent(t)
-
-    def _publish_odometry(self) -> None:
-        stamp = self.get_clock().now().to_msg()
-        self._odom_pub.publish(odometry_msg(self.supervisor.odometry, stamp))
-
-    def _publish_path(self) -> None:
-        stamp = self.get_clock().now().to_msg()
-        self._path_pub.publish(path_msg(self.supervisor.path_poses(), stamp))
-
-    def _publish_diagnostics(self) -> None:
-        level, message, values = self.supervisor.diagnostics()
-        auth_level, auth_values = self._auth.diagnostic_values()
-        values = [*values, *auth_values.items()]
-        if auth_level != "ok" and level == "ok":
-            level, message = auth_level, f"{message}; {auth_values.get('auth last refusal', '')}"
-        stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(
-            diagnostics(f"{self.get_name()}: cycle", level, message, values, stamp)
-        )
 
     def destroy_node(self) -> None:
         self._predictor.stop()

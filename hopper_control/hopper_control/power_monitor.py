@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.subscription import MessageInfo
 from sensor_msgs.msg import BatteryState
 
 from hopper_core import names
@@ -56,7 +57,7 @@ from hopper_core.power.spring import SpringEnergyCurve
 from hopper_msgs.msg import BoardState, EnergyBudget, HopperState, SolarState
 from hopper_ros import qos
 from hopper_ros.auth import NODE, NodeAuth
-from hopper_ros.convert import board_reading
+from hopper_ros.convert import board_reading, budget_decision
 from hopper_ros.durable import BackgroundWriter
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
@@ -204,8 +205,8 @@ class PowerMonitorNode(Node):
         """(writer thread) Said in the diagnostics as well as the log; the next period retries."""
         self._restored = text
 
-    def _on_board_state(self, msg: BoardState) -> None:
-        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
+    def _on_board_state(self, msg: BoardState, info: MessageInfo) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE, info) is not None:
             return
         try:
             reading = board_reading(msg)
@@ -322,6 +323,7 @@ class PowerMonitorNode(Node):
                 time_to_next_hop=verdict.time_to_next_hop_s if verdict else math.inf,
                 hops_available=budget.hops_available,
                 hop_allowed=verdict.hop_allowed if verdict else False,
+                decision=budget_decision(verdict.decision if verdict else None),
                 reason=verdict.reason if verdict else self._gate_error,
             )
             out.header.stamp = now

@@ -5,12 +5,28 @@ It publishes ``servo/states`` and ``board/state`` as the hardware drivers would,
 (``use_sim_time``), faster than real time when ``time_scale`` > 1. Each jump it plays is
 published on ``hopper/takeoff`` (source SIMULATED), the world's pose on ``sim/ground_truth``.
 
+It stands in for the board link's ``board/hibernate`` too (hopper_msgs/Hibernate, the same
+answers: the board's firmware is :class:`hopper_core.world.hibernation.BoardSleep` here): the
+cut follows ``shutdown_s`` later (the world's ``power_cut``: the companion and the servos draw
+nothing; ``board/state`` then says ``link_up`` false with DO_POWER_CUT, as the board link's
+HIBERNATING does, and the servos answer nothing), the wake by light or time. DO_HEATER is the
+world's thermostat (the board's thresholds).
+
+The long-horizon mode (``leap_step_s`` > 0, the lunar profile): while the robot rests and
+``power/budget`` says the next hop is a while away (or the board sleeps), sim time leaps in
+steps of ``leap_step_s`` (:meth:`~hopper_core.world.pacing.Pacer.tick`), one ``/clock``,
+``board/state`` and ``servo/states`` per step, until the budget's time, a servo command, or the
+board's wake. With ``world_log`` set the world's ledger rows (state of charge, panel, heat, the
+energy ledger) go to that JSON-lines file, and the summary carries the ledger.
+
 The node is an adapter. The world and its time keeping (frames per /clock, catch-up, the
 takeoff computed off the tick, the pace topic's lead and barriers, the heartbeat while sim time
-stands still) are :class:`hopper_core.world.pacing.PacedSim`, documented and tested there. Each
-callback reads the steady clock once, hands it to the core and publishes what comes back: per
-frame the inputs first (``servo/states``, ``board/state`` when due), then ``/clock``, so a node
-whose clock reaches a frame has its inputs. A stamp on the pace topic that the clock stood
+stands still) are :class:`hopper_core.world.pacing.PacedSim`, documented and tested there; what
+it says of the world and answers as the board (the budget's hold, hibernate, the day lines, the
+diagnostics, the world log) is :mod:`hopper_core.world.reporting`. Each callback reads the steady
+clock once, hands it to the core and publishes what comes back through
+:class:`hopper_ros.sim_outputs.SimOutputs`: per frame the inputs first (``servo/states``,
+``board/state`` when due), then ``/clock``, so a node whose clock reaches a frame has its inputs. A stamp on the pace topic that the clock stood
 waiting for releases the held frame in its own callback, not at the next wall tick. With one
 prediction child per hop that took the sim profile at 50x asked from 22.9x to 26-31x on a quiet
 machine (``benchmarks/bench_sim_speed.py``).
@@ -18,32 +34,32 @@ machine (``benchmarks/bench_sim_speed.py``).
 
 from __future__ import annotations
 
-import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from nav_msgs.msg import Odometry
-from rosgraph_msgs.msg import Clock
+from rclpy.subscription import MessageInfo
 
 from hopper_core import names
-from hopper_core.cycle.odometry import Pose2D
 from hopper_core.errors import CommandError
-from hopper_core.world.hopper import HopperWorld, JumpRecord, WorldParams
-from hopper_core.world.pacing import Frame, Output, PacedSim, Predict, SimConfig
-from hopper_msgs.msg import BoardState, HopperState, ServoCommands, ServoStates, TakeoffReport
+from hopper_core.world import reporting
+from hopper_core.world.hopper import HopperWorld, WorldParams
+from hopper_core.world.pacing import Output, PacedSim, Predict, SimConfig
+from hopper_core.world.reporting import DayProgress, Refusals, SimLogConfig, WorldLog
+from hopper_msgs.msg import EnergyBudget, HopperState, ServoCommands
+from hopper_msgs.srv import Hibernate
 from hopper_ros import qos
-from hopper_ros.auth import NODE, NodeAuth
-from hopper_ros.convert import board_state, servo_state, setpoint, takeoff_report, time_msg
-from hopper_ros.convert_nav import ground_truth_msg
+from hopper_ros.auth import NODE, OPERATOR_OR_NODE, NodeAuth
+from hopper_ros.convert import setpoint, stamp_s, wake_settings
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
+from hopper_ros.sim_outputs import SimOutputs, jump_line
 
 #: The node's parameters are the core simulator's (one declaration, in hopper_core).
 SimNodeConfig = SimConfig
-__all__ = ["Predict", "SimNode", "SimNodeConfig", "main"]
+
+__all__ = ["Predict", "SimLogConfig", "SimNode", "SimNodeConfig", "main"]
 
 
 class SimNode(Node):
@@ -56,30 +72,24 @@ class SimNode(Node):
         # The takeoff runs here, off the executor; one jump at a time.
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-takeoff")
         world = declare_config(self, WorldParams)
+        log = declare_config(self, SimLogConfig)
         self._sim = PacedSim(p, world, time.monotonic(), executor=self._pool, predict=predict)
-        self._refused = 0
-        self._last_refusal = ""
-        # The last frame's messages by publisher (and the interface they are signed for, ""
-        # for none), sent again, signed anew, while sim time stands still.
-        self._held: dict[Any, tuple[str, Any]] = {}
-        # It stands in for the drivers: it signs their streams, checks servo/commands.
+        self._log = WorldLog(log.world_log, world, self._sim)
+        self._days = DayProgress()
+        self._refusals = Refusals()
+        # It stands in for the drivers: it signs their streams, checks what it obeys.
         self._auth = NodeAuth(self, signs=True)
+        self._out = SimOutputs(self, self._auth)
         if p.pace_topic:
             topic = str(p.pace_topic)
             self.create_subscription(
                 HopperState, topic, self._on_pace, qos.reader(topic, qos.DEPTH)
             )
-        # Reliable (qos.of): matches both rclpy's best-effort time source and reliable tools.
-        self._clock_pub = self._publisher(Clock, names.CLOCK)
-        self._servo_pub = self._publisher(ServoStates, names.SERVO_STATES)
-        self._board_pub = self._publisher(BoardState, names.BOARD_STATE)
-        self._diag_pub = self._publisher(DiagnosticArray, names.DIAGNOSTICS)
-        self._takeoff_pub = self._publisher(TakeoffReport, names.TAKEOFF)
-        # Ground truth for tests and plots (never for the robot's own nodes): odom frame.
-        self._truth_pub = self._publisher(Odometry, names.GROUND_TRUTH)
         self.create_subscription(
             ServoCommands, names.SERVO_COMMANDS, self._on_commands, qos.of(names.SERVO_COMMANDS)
         )
+        self.create_subscription(EnergyBudget, names.BUDGET, self._on_budget, qos.of(names.BUDGET))
+        self.create_service(Hibernate, names.BOARD_HIBERNATE, self._on_hibernate)
         pacer = self._sim.pacer
         self.frame_timer = self.create_timer(pacer.frame_wall_s, self._tick)
         self.create_timer(1.0, self._publish_diagnostics)
@@ -92,71 +102,65 @@ class SimNode(Node):
             "wall time)"
         )
 
-    def _publisher(self, msg_type: Any, topic: str) -> Any:
-        return self.create_publisher(msg_type, topic, qos.of(topic))
-
     @property
-    def sim_time_s(self) -> float:
-        return self._sim.world.time_s
+    def sim(self) -> PacedSim:
+        return self._sim
 
     @property
     def world(self) -> HopperWorld:
         return self._sim.world
 
     @property
-    def frame_s(self) -> float:
-        """Simulated time one /clock advances (whole servo periods), s."""
-        return self._sim.pacer.frame_s
+    def sim_time_s(self) -> float:
+        return self._sim.world.time_s
 
     @property
     def finished(self) -> bool:
         """``duration_s`` of sim time is done (the runner stops the node)."""
         return self._sim.pacer.finished
 
-    @property
-    def jumps_computed_ahead(self) -> int:
-        """Releases that found their takeoff computed ahead (sim time did not stop for them)."""
-        return self._sim.ahead.hits
-
-    @property
-    def jump_pending(self) -> bool:
-        """True while the world waits for a takeoff computed off the tick (sim time stopped)."""
-        return self._sim.jump_pending
-
-    @property
-    def heartbeats(self) -> int:
-        """How often the last frame's inputs were sent again while sim time stood still."""
-        return self._sim.pacer.heartbeats
-
-    @property
-    def achieved_time_scale(self) -> float:
-        """Simulated seconds per wall second since the first frame (NaN before)."""
-        return self._sim.pacer.achieved_time_scale(time.monotonic(), self.sim_time_s)
-
     def summary(self) -> str:
-        """Where the robot went, printed when the node stops."""
-        return self._sim.summary(time.monotonic())
+        """Where the robot went, printed when the node stops; the ledger, the leaps."""
+        return reporting.summary(self._sim, time.monotonic())
 
     def destroy_node(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._auth.close()
+        self._log.close()
         super().destroy_node()
 
-    def _on_commands(self, msg: ServoCommands) -> None:
-        refused = self._auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE)
+    def _on_commands(self, msg: ServoCommands, info: MessageInfo) -> None:
+        refused = self._auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE, info)
         if refused is not None:  # dropped: the simulated servos obey the cycle only
-            self._count_refusal(str(refused))
+            self._refusals.add(str(refused))
             return
         for command in msg.commands:
             try:
-                self._sim.servos.command(setpoint(command))
+                self._sim.command(setpoint(command))
             except CommandError as e:
-                self._count_refusal(str(e))
+                self._refusals.add(str(e))
                 self.get_logger().warning(f"refused servo command: {e}")
 
+    def _on_budget(self, msg: EnergyBudget, info: MessageInfo) -> None:
+        """The power monitor's next hop: sim time may leap to it while the robot rests."""
+        if self._auth.refuse_stream(names.BUDGET, msg, NODE, info) is not None:
+            return  # a stranger's budget makes no leap
+        wait = float(msg.time_to_next_hop)
+        self._sim.hold(reporting.budget_hold(msg.hop_allowed, stamp_s(msg.header.stamp), wait))
+
+    def _on_hibernate(self, req: Hibernate.Request, res: Hibernate.Response) -> Any:
+        """The board link's service, answered as the board would (at once: no wire here)."""
+        refused = self._auth.refuse_request(names.BOARD_HIBERNATE, req, OPERATOR_OR_NODE)
+        if refused is not None:
+            res.error_code, res.error_msg = int(refused.code), str(refused)
+            return res
+        answer = reporting.hibernate(self._sim, lambda: wake_settings(req))
+        res.error_code, res.error_msg = answer.code, answer.message
+        self.log_at(answer.level, answer.line)
+        return res
+
     def _on_pace(self, msg: HopperState) -> None:
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        self._publish(self._sim.on_stamp(stamp, time.monotonic()))
+        self._publish(self._sim.on_stamp(stamp_s(msg.header.stamp), time.monotonic()))
 
     def _tick(self) -> None:
         self._publish(self._sim.tick(time.monotonic()))
@@ -169,76 +173,25 @@ class SimNode(Node):
         for text in out.warnings:
             log.warning(text)
         for text in out.errors:
-            self._count_refusal(text)
+            self._refusals.add(text)
             log.error(text)
+        self._log.write(out.samples)
+        day = self._days.line(self._sim) if out.samples else None
+        if day is not None:
+            log.info(day)
         for jump in out.landed:
-            self._publish_takeoff(jump)
+            log.info(jump_line(jump))
+            self._out.takeoff(jump)
+            self._log.write([{"jump": jump.number, "t_s": jump.release_time_s}])
         for frame in out.frames:
-            self._publish_frame(frame)
+            self._out.frame(frame)
         if out.heartbeat:
-            # The same instant again: no timer fires, but a node (re)started while time stands
-            # still learns the time, stamps its messages with it, and the pacing can go on.
-            for pub, (interface, msg) in self._held.items():
-                pub.publish(self._auth.sign(interface, msg) if interface else msg)
-
-    def _publish_frame(self, frame: Frame) -> None:
-        """Inputs first, then /clock: a node whose clock reaches a frame has its inputs."""
-        stamp = time_msg(frame.time_s)
-        states = ServoStates()
-        states.header.stamp = stamp
-        states.header.frame_id = "servo_bus"
-        states.servos = [servo_state(r, stamp) for r in frame.servos]
-        self._servo_pub.publish(self._auth.sign(names.SERVO_STATES, states))
-        self._held[self._servo_pub] = (names.SERVO_STATES, states)
-        if frame.board is not None:
-            board = board_state(frame.board, stamp)
-            self._board_pub.publish(self._auth.sign(names.BOARD_STATE, board))
-            self._held[self._board_pub] = (names.BOARD_STATE, board)
-            self._truth_pub.publish(ground_truth_msg(Pose2D(*frame.pose), stamp))
-        clock = Clock(clock=stamp)
-        self._clock_pub.publish(clock)
-        self._held[self._clock_pub] = ("", clock)
-
-    def _publish_takeoff(self, jump: JumpRecord) -> None:
-        r = jump.result
-        self.get_logger().info(
-            f"jump {jump.number}: charge {jump.charge:.2f}, {r.takeoff_speed_mps:.2f} m/s at "
-            f"{math.degrees(r.takeoff_angle_rad):.1f} deg, lands {r.landing_x_m:.2f} m ahead "
-            f"{'upright' if r.landed_upright else 'on its side'}"
-        )
-        self._takeoff_pub.publish(
-            takeoff_report(
-                jump.played,
-                TakeoffReport.SOURCE_SIMULATED,
-                jump.number,
-                time_msg(jump.release_time_s),
-            )
-        )
-
-    def _count_refusal(self, text: str) -> None:
-        self._refused += 1
-        self._last_refusal = text
+            self._out.heartbeat()
 
     def _publish_diagnostics(self) -> None:
-        w = self._sim.world
-        status = DiagnosticStatus(
-            level=DiagnosticStatus.WARN if self._refused else DiagnosticStatus.OK,
-            name=f"{self.get_name()}: world",
-            hardware_id="sim",
-            message=self._last_refusal or "running",
-            values=[
-                KeyValue(key="sim_time_s", value=f"{w.time_s:.3f}"),
-                KeyValue(key="refused_commands", value=str(self._refused)),
-                KeyValue(key="jumps", value=str(w.jump_count)),
-                KeyValue(key="position_m", value=f"{w.x_m:.3f},{w.y_m:.3f}"),
-                KeyValue(key="battery_soc", value=f"{w.soc:.4f}"),
-                KeyValue(key="time_scale", value=str(self._sim.pacer.time_scale)),
-                *(KeyValue(key=k, value=v) for k, v in self._auth.diagnostic_values()[1].items()),
-            ],
-        )
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = time_msg(w.time_s)
-        self._diag_pub.publish(array)
+        extra = self._auth.diagnostic_values()[1]
+        status = reporting.world_status(self._sim, self._refusals, extra)
+        self._out.diagnostics(status, self.sim_time_s)
 
 
 def main(args: list[str] | None = None) -> None:

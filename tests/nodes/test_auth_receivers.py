@@ -4,6 +4,7 @@ parameter gate refuses an rclpy set and passes a signed ~/set_live_parameters.""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,7 @@ from hopper_core.eventlog import read_events
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
+    EnergyBudget,
     ErrorCode,
     HopperState,
     ServoCommand,
@@ -46,6 +48,7 @@ from hopper_msgs.srv import (
 )
 from hopper_ros import qos
 from hopper_ros.auth import live_parameters_interface
+from hopper_ros.convert import time_msg
 from hopper_sim.sim_node import SimNode
 
 pytestmark = pytest.mark.ros
@@ -309,7 +312,77 @@ def test_sim_drops_unsigned_servo_commands(
             n.destroy_node()
 
 
+def test_sim_refuses_an_unsigned_hibernate_and_a_strangers_budget(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    """The sim stands in for the board link's board/hibernate (operator or node) and leaps on
+    the power monitor's budget (node): unsigned, neither cuts the power nor moves the clock."""
+    sim = SimNode(
+        context=ros_context,
+        parameter_overrides=[
+            Parameter("time_scale", value=10.0),
+            Parameter("leap_step_s", value=600.0),
+            Parameter("leap_min_s", value=60.0),
+        ],
+    )
+    probe = Node("auth_probe", context=ros_context)
+    for n in (sim, probe):
+        executor.add_node(n)
+    try:
+        hibernate = probe.create_client(Hibernate, names.BOARD_HIBERNATE)
+        refused(call(executor, hibernate, Hibernate.Request(shutdown_s=1.0)), "malformed")
+        bad = tampered(Hibernate.Request(), names.BOARD_HIBERNATE, "shutdown_s", 1.0)
+        refused(call(executor, hibernate, bad), "bad mac")
+        budget = probe.create_publisher(EnergyBudget, names.BUDGET, qos.of(names.BUDGET))
+        assert spin_until(executor, lambda: budget.get_subscription_count() > 0, 10.0)
+        now = sim.sim_time_s
+        wait = EnergyBudget(hop_allowed=False, time_to_next_hop=3000.0, reason="stranger")
+        wait.header.stamp = time_msg(now)
+        budget.publish(wait)
+        guard = sim._auth.guard
+        assert spin_until(
+            executor, lambda: guard.refused[f"{names.BUDGET}: malformed"] >= 1, 10.0
+        ), dict(guard.refused)
+        spin_until(executor, lambda: False, 0.5)
+        assert sim.sim.pacer.leaps == 0 and not sim.sim.sleep.cut
+        # Signed by a node, the same budget leaps: the check, not the wiring, held it.
+        budget.publish(sign(wait, names.BUDGET, key="node"))
+        assert spin_until(executor, lambda: sim.sim.pacer.leaps >= 1, 20.0)
+    finally:
+        for n in (probe, sim):
+            n.destroy_node()
+
+
 # ----- the parameter gate -----------------------------------------------------------------------
+def test_a_stream_waiting_for_a_busy_executor_is_judged_by_its_arrival(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    """The stamp's window is measured to when DDS received a stream message (MessageInfo), not
+    to the callback: a signed board/state that waited 1 s for an executor that did not spin is
+    accepted by a 0.3 s window; so the busy machine's backlog is no stranger."""
+    node = MonitorNode(
+        context=ros_context, parameter_overrides=[Parameter("auth.window_s", value=0.3)]
+    )
+    probe = Node("auth_probe", context=ros_context)
+    for n in (node, probe):
+        executor.add_node(n)
+    try:
+        boards = probe.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE))
+        assert spin_until(executor, lambda: boards.get_subscription_count() > 0, 10.0)
+        streams = node._auth.guard.streams
+        assert streams is not None
+        before = streams.accepted
+        boards.publish(sign(BoardState(link_up=True), names.BOARD_STATE, key="node"))
+        time.sleep(1.0)  # nothing spins: the message waits in the reader, past the window
+        assert spin_until(executor, lambda: streams.accepted > before, 10.0), dict(
+            node._auth.guard.refused
+        )
+        assert not node._auth.guard.refused
+    finally:
+        for n in (probe, node):
+            n.destroy_node()
+
+
 def test_parameter_sets_need_the_signed_service(
     ros_context: Context, executor: SingleThreadedExecutor
 ) -> None:

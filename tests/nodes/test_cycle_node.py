@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from _auth import sign
+from _auth import sign, signed
 from _ros_helpers import fast_servo_table, spin_until
 from rclpy.action import ActionClient
 from rclpy.context import Context
@@ -18,6 +18,7 @@ from hopper_core import names
 from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
+    EnergyBudget,
     ErrorCode,
     HopperState,
     ServoState,
@@ -25,6 +26,7 @@ from hopper_msgs.msg import (
     TakeoffReport,
 )
 from hopper_msgs.srv import Charge, Release
+from hopper_ros import qos
 from hopper_sim.sim_node import SimNode
 
 STROKE_S = 4.0  # s; with time_scale 5 the command latency is a realistic share of the stroke
@@ -136,6 +138,78 @@ def test_release_when_not_armed_and_bad_charge_are_refused(
     assert charge.error_code == ErrorCode.INVALID_ARGUMENT and "charge_level" in charge.error_msg
     assert spin_until(executor, lambda: states[-1].phase == HopperState.PHASE_IDLE, 2.0)
     assert cycle.get_name() == "cycle"  # still alive and serving
+
+
+def test_an_energy_override_charges_what_the_budget_refuses(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    """The Charge request's override_energy reaches the cycle: refused ENERGY_LOW with the
+    planner's words without it, charged with it."""
+    _sim, _cycle, probe = rig(ros_context, executor)
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, names.HOPPER_STATE, states.append, 50)
+    budget = signed(
+        probe.create_publisher(EnergyBudget, names.BUDGET, qos.of(names.BUDGET)), names.BUDGET
+    )
+    said = "wait: the pack is below its night floor"
+    assert spin_until(
+        executor,
+        lambda: (
+            bool(states)
+            and states[-1].phase == HopperState.PHASE_IDLE
+            and budget.get_subscription_count() > 0
+        ),
+        10.0,
+    )
+    client = probe.create_client(Charge, names.CYCLE_SERVICES["charge"])
+    for override, code in ((False, ErrorCode.ENERGY_LOW), (True, ErrorCode.NONE)):
+        budget.publish(EnergyBudget(hop_allowed=False, reason=said, time_to_next_hop=600.0))
+        assert spin_until(executor, lambda: False, 0.3) is False  # the cycle takes the budget
+        request = Charge.Request(charge_level=0.3, override_energy=override)
+        answer = call(executor, client, request, 60.0)
+        assert answer.error_code == code, answer.error_msg
+        if not override:
+            assert said in answer.error_msg
+
+
+def test_at_the_planners_hibernate_the_cycle_puts_the_robot_to_sleep_without_a_fault(
+    ros_context: Context, executor: SingleThreadedExecutor
+) -> None:
+    """A power/budget that says HIBERNATE: the cycle asks the simulator's board (board/hibernate,
+    as the board link serves it), the board cuts the servos, and the silence that follows is
+    no fault; a charge is refused while the robot sleeps."""
+    sim, cycle, probe = rig(
+        ros_context, executor, (Parameter("hibernate_after_s", value=1.0),), time_scale=20.0
+    )
+    states: list[HopperState] = []
+    probe.create_subscription(HopperState, names.HOPPER_STATE, states.append, 50)
+    budget = signed(
+        probe.create_publisher(EnergyBudget, names.BUDGET, qos.of(names.BUDGET)), names.BUDGET
+    )
+    night = EnergyBudget(
+        hop_allowed=False,
+        decision=EnergyBudget.DECISION_HIBERNATE,
+        reason="hibernate: the pack cannot carry the night awake",
+        time_to_next_hop=math.inf,
+    )
+
+    def dusk() -> bool:
+        budget.publish(night)
+        return sim._sim.sleep.cut
+
+    assert spin_until(executor, lambda: bool(states) and budget.get_subscription_count() > 0, 10.0)
+    assert spin_until(executor, dusk, 60.0), sim._sim.sleep.state
+    assert cycle.supervisor.hibernation.asleep
+    # Asleep: the board and the servos are silent; the cycle stays IDLE, not FAULT.
+    assert spin_until(executor, lambda: (budget.publish(night), False)[1], 3.0) is False
+    assert states[-1].phase == HopperState.PHASE_IDLE, states[-1].fault_text
+    charge = call(
+        executor,
+        probe.create_client(Charge, names.CYCLE_SERVICES["charge"]),
+        Charge.Request(charge_level=0.3),
+        10.0,
+    )
+    assert charge.error_code == ErrorCode.ENERGY_LOW and "hibernates" in charge.error_msg
 
 
 def test_charge_service_returns_when_armed(

@@ -162,7 +162,7 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     world.pawl_engaged, world.crouched, world.nut = True, False, 0.7
     trip = ServoCommand(id=2, mode=ServoCommand.MODE_JOINT, goal=0.8, torque_enable=True)
     pub.publish(sign(ServoCommands(commands=[trip]), names.SERVO_COMMANDS, key="node"))
-    assert spin_until(executor, lambda: sim.jump_pending, 10.0)
+    assert spin_until(executor, lambda: sim.sim.jump_pending, 10.0)
     request = world.pending_jump
     assert request is not None
     # While the takeoff is computed: wall-time callbacks keep running, sim time stands still.
@@ -171,7 +171,7 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     seen = len(clocks)  # /clock already on its way when the world stopped is let in
     n = len(ticks)
     assert spin_until(executor, lambda: len(ticks) >= n + 10, 10.0)
-    assert sim.jump_pending and sim.sim_time_s == request.release_time_s
+    assert sim.sim.jump_pending and sim.sim_time_s == request.release_time_s
     # /clock only repeats the held instant (a node restarted now learns the time; none fires).
     held_clock = {_stamp(c) for c in clocks[seen:]}
     assert held_clock <= {_stamp(clocks[seen - 1])}, held_clock
@@ -179,22 +179,24 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     assert not takeoffs
     # The world is paused, its sensors still answer: the last frame's board/state again, at the
     # held instant, so a supervisor on a steady clock sees a live robot (a dead sim sends none).
-    n, beats = len(boards), sim.heartbeats
-    assert spin_until(executor, lambda: sim.heartbeats >= beats + 2 and len(boards) >= n + 2, 10.0)
+    n, beats = len(boards), sim.sim.pacer.heartbeats
+    assert spin_until(
+        executor, lambda: sim.sim.pacer.heartbeats >= beats + 2 and len(boards) >= n + 2, 10.0
+    )
     held = boards[n:]
     assert {(b.header.stamp.sec, b.header.stamp.nanosec) for b in held} == {
         (boards[n - 1].header.stamp.sec, boards[n - 1].header.stamp.nanosec)
     }
-    assert sim.jump_pending
+    assert sim.sim.jump_pending
     assert {_stamp(c) for c in clocks[seen:]} <= {_stamp(clocks[seen - 1])}
     # The takeoff is in: time goes on from the release, in frames, without a jump.
     gate.set()
     assert spin_until(
         executor, lambda: bool(takeoffs) and _stamp(clocks[-1]) > request.release_time_s + 0.5, 10.0
     )
-    assert not sim.jump_pending and world.jump_count == 1
+    assert not sim.sim.jump_pending and world.jump_count == 1
     stamps = [_stamp(c) for c in clocks]
-    frame_s = sim.frame_s
+    frame_s = sim.sim.pacer.frame_s
     # Never back, never more than a frame at once (a repeat is a held instant sent again).
     assert all(0.0 <= b - a <= frame_s + 1e-9 for a, b in itertools.pairwise(stamps))
     assert asked == [(0.7, 9.81, 1.1, 0.7)]
@@ -234,7 +236,7 @@ def test_the_paced_stamp_itself_lets_the_held_frame_go(
         pub.publish(state)
 
     lead = 0.2
-    assert sim.frame_s == pytest.approx(lead)
+    assert sim.sim.pacer.frame_s == pytest.approx(lead)
     stamp(0.0)
     # The clock runs one lead past the stamp, then stands waiting for the paced node.
     assert spin_until(executor, lambda: sim.sim_time_s > lead + 1e-9, 10.0)
@@ -245,7 +247,7 @@ def test_the_paced_stamp_itself_lets_the_held_frame_go(
         # A stamp that leaves the clock exactly one lead ahead: one frame, then it waits again.
         stamp(held - lead + 1e-6)
         assert spin_until(executor, lambda h=held: sim.sim_time_s > h + 1e-9, 10.0)
-        assert sim.sim_time_s == pytest.approx(held + sim.frame_s)
+        assert sim.sim_time_s == pytest.approx(held + sim.sim.pacer.frame_s)
         held = sim.sim_time_s
     assert spin_until(executor, lambda: False, 0.3) is False  # nothing else moves it
     assert sim.sim_time_s == held
@@ -274,5 +276,5 @@ def test_the_takeoff_is_computed_ahead_while_armed_and_used_at_the_release(
     pub.publish(sign(ServoCommands(commands=[trip]), names.SERVO_COMMANDS, key="node"))
     assert spin_until(executor, lambda: world.jump_count == 1, 20.0)
     assert asked == [0.5, 0.7]  # the release took the result computed ahead
-    assert sim.jumps_computed_ahead == 1
+    assert sim.sim.ahead.hits == 1
     assert world.jumps[-1].result.report() == simulate_hop(world.hopper, charge=0.7).report()

@@ -13,6 +13,7 @@ from typing import IO, Any
 
 import pytest
 from _auth import sign, signed
+from _procs import child
 from nav_msgs.msg import Odometry
 from rclpy.action import ActionClient
 from rclpy.context import Context
@@ -77,9 +78,7 @@ class World:
             "cycle.state_file": str(self.state_file),
             "cycle.event_log": str(self.events),
         }
-        self.procs[name] = subprocess.Popen(
-            node_cmd(name, overrides), stdout=log, stderr=subprocess.STDOUT
-        )
+        self.procs[name] = child(node_cmd(name, overrides), stdout=log, stderr=subprocess.STDOUT)
 
     def until(self, cond: Callable[[], bool], timeout_s: float = WAIT_S) -> bool:
         deadline = time.monotonic() + timeout_s

@@ -32,8 +32,9 @@ import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import TracebackType
 from typing import Final, TypeAlias
+
+from hopper_core.closing import Closing
 
 #: A JSON value as the log stores it.
 EventValue: TypeAlias = "bool | int | float | str | list[EventValue] | dict[str, EventValue] | None"
@@ -46,6 +47,8 @@ FAULT: Final = "fault"
 ENERGY: Final = "energy"
 TAKEOFF: Final = "takeoff"
 DROPPED: Final = "dropped"
+OVERRIDE: Final = "override"
+HIBERNATION: Final = "hibernation"
 
 #: Keys every line carries; event fields may not reuse them.
 RESERVED: Final = frozenset({"t", "seq", "kind"})
@@ -153,7 +156,7 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
-class EventLog:
+class EventLog(Closing):
     """Appends events to ``path``; see the module docstring.
 
     Each append costs one ``write`` and one ``fsync`` (milliseconds on flash): meant for events
@@ -262,6 +265,15 @@ class EventLog:
         """A takeoff report (``source`` predicted or simulated; speed m/s, angle rad, ...)."""
         return self.append(TAKEOFF, t, hop=hop, source=source, **report)
 
+    def override(self, t: float, operation: str, said: str, **fields: object) -> Event:
+        """The operator overrode a refusal for ``operation`` (what the refusal would have
+        said: the energy planner's words)."""
+        return self.append(OVERRIDE, t, operation=operation, said=said, **fields)
+
+    def hibernation(self, t: float, state: str, words: str, **fields: object) -> Event:
+        """The night's hibernation: ``state`` asked, asleep (the board's ACK) or awake."""
+        return self.append(HIBERNATION, t, state=state, words=words, **fields)
+
     def dropped(self, t: float, stream: str, reason: str, count: int, **fields: object) -> Event:
         """Implausible samples dropped from ``stream`` (``count`` since the last such event)."""
         return self.append(DROPPED, t, stream=stream, reason=reason, count=count, **fields)
@@ -271,14 +283,3 @@ class EventLog:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
-
-    def __enter__(self) -> EventLog:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

@@ -175,13 +175,24 @@ class Verifier:
         request: object,
         authenticator: object,
         roles: Collection[Role] = (Role.OPERATOR,),
+        *,
+        received_s: float | None = None,
     ) -> Accepted:
         """Accept ``request`` (its fields without the authenticator, under ``schema``) sent on
         ``interface`` (its relative ROS name), or raise AuthError saying which check failed.
-        ``roles``: the roles that may use this interface."""
+        ``roles``: the roles that may use this interface. ``received_s``: when the middleware
+        received it (the same clock as ``now``), if known: the window then measures the clocks
+        and the network, not how long the message waited for a busy receiver's executor."""
         with self._lock:
             try:
-                return self._verify(interface.strip("/"), schema, request, authenticator, roles)
+                return self._verify(
+                    interface.strip("/"),
+                    schema,
+                    request,
+                    authenticator,
+                    roles,
+                    received_s=received_s,
+                )
             except AuthError as e:
                 self.refusals[e.check] += 1
                 raise
@@ -197,6 +208,8 @@ class Verifier:
         request: object,
         authenticator: object,
         roles: Collection[Role],
+        *,
+        received_s: float | None,
     ) -> Accepted:
         auth = Authenticator.from_fields(authenticator)
         key = self.keys.get(auth.key_id)
@@ -232,7 +245,9 @@ class Verifier:
                 Check.BAD_MAC,
                 f"the mac does not match this request on {interface} signed with key {shown}",
             )
-        offset = auth.stamp.seconds - now
+        # Never later than now: an arrival time from the future is not believed.
+        arrived = now if received_s is None else min(received_s, now)
+        offset = auth.stamp.seconds - arrived
         if abs(offset) > self.window_s:
             raise AuthError(
                 Check.STAMP,

@@ -48,6 +48,7 @@ from hopper_core.cycle.controller import (
     ScrewTurn,
     Sensors,
 )
+from hopper_core.cycle.hibernation import Hibernation, SleepAction
 from hopper_core.cycle.machine import ErrorCode, Event, FaultCode, Phase, TransitionRefusedError
 from hopper_core.cycle.observe import HopObserver, LandedPose, Observed
 from hopper_core.cycle.odometry import HopOdometry, Pose2D
@@ -65,16 +66,20 @@ from hopper_core.dynamics.result import HopResult, ballistic
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import HopperParams, load_params, nut_stroke_m
 from hopper_core.robot import (
+    MODE_WHEEL,
     BoardReading,
     DigitalInput,
     ServoReading,
     ServoTable,
     load_servo_table,
 )
+from hopper_core.robot.board import WakeSettings
 from hopper_core.robot.plausibility import check_board, check_servo_readings
 from hopper_core.robot.servo import ServoSetpoint
 from hopper_core.teleop.arbiter import TeleopArbiter, TeleopInput
 
+#: The longest timed wake the board counts (hopper-link HIBERNATE: ms in 32 bits), s.
+MAX_WAKE_AFTER_S = 0xFFFFFFFF / 1000.0
 #: Progress of a hop goal by phase (the feedback's 0..1).
 PHASE_PROGRESS = {
     Phase.STEERING: 0.05,
@@ -186,8 +191,35 @@ class SupervisorConfig:
         10.0,
     )
 
+    hibernate_after_s: float = param(
+        60.0,
+        "s",
+        "the power monitor's planner says hibernate this long (node clock) without a break: "
+        "the cycle discharges a held spring and asks the board to hibernate (0: never asks)",
+        0.0,
+        86400.0,
+    )
+    hibernate_retry_s: float = param(
+        300.0,
+        "s",
+        "a hibernation the board refused, or a discharge before it that failed, is tried again "
+        "after this (node clock)",
+        1.0,
+        86400.0,
+    )
+
     def __post_init__(self) -> None:
         check(self)
+
+
+class HopGoalFields(Protocol):
+    """What a hop goal carries (hopper_msgs/Hop's goal; see Hop.action for each field)."""
+
+    heading: float
+    target: int
+    charge_level: float
+    range: float
+    override_energy: bool
 
 
 @dataclass(frozen=True, slots=True)
@@ -262,6 +294,9 @@ class Effects:
     odometry: bool = False
     path: bool = False
     record: CycleRecord | None = None
+    #: Ask the board to hibernate with these settings (the node calls board/hibernate and
+    #: hands the answer to :meth:`CycleSupervisor.on_hibernate_answer`).
+    hibernate: WakeSettings | None = None
 
 
 @dataclass(frozen=True)
@@ -370,6 +405,12 @@ class CycleSupervisor:
         self._board_seen_s = self._servos_seen_s = -math.inf
         self._board_seen_steady = self._servos_seen_steady = -math.inf
         self._screw_turn = ScrewTurn()
+        self.wake = WakeSettings()  # how the board is asked to wake (hopper_msgs/Hibernate's)
+        self.hibernation = Hibernation(
+            config.hibernate_after_s, config.hibernate_retry_s, self.wake.shutdown_s
+        )
+        self._sleep_run_id = 0  # the discharge the night asked for
+        self._asked_wake_s = 0.0  # the timed wake of the last HIBERNATE asked (0: by light)
         self.dropped: dict[str, int] = {}
         self.last_drop = ""
         self._energy_ok = True
@@ -422,9 +463,13 @@ class CycleSupervisor:
     def _event(self, t: Clocks, kind: str, *args: Any, **fields: Any) -> None:
         self.fx.events.append(EventLine(kind, args, fields, t.steady_s))
 
-    def _commands(self, setpoints: list[ServoSetpoint]) -> None:
+    def _commands(self, setpoints: list[ServoSetpoint], t: Clocks) -> None:
+        screw = self.ctl.config.screw_id
         for sp in setpoints:
             self.sent[sp.id] = sp
+            if sp.id == screw:  # the charge's bridge over lost readings steps here
+                speed = sp.goal if sp.torque_enable and sp.mode == MODE_WHEEL else 0.0
+                self._screw_turn.commanded(t.node_s, speed)
         self.fx.commands.extend(setpoints)
 
     def commands_in_force(self) -> list[ServoSetpoint]:
@@ -461,6 +506,12 @@ class CycleSupervisor:
                 return
             # Inputs say something only while the link is up (BoardState.msg).
             self.observer.sample(reading.stamp, int(reading.digital_inputs))
+        woke = self.hibernation.on_board(
+            reading.link_up, t.steady_s - self._board_seen_steady, t.node_s
+        )
+        if woke:
+            self._log("info", f"hibernation over: {woke}")
+            self._event(t, "hibernation", "awake", woke)
         self.board = reading
         self._board_seen_s = t.node_s
         self._board_seen_steady = t.steady_s
@@ -487,11 +538,18 @@ class CycleSupervisor:
             self._event(t, "dropped", stream, reason, count)
 
     def on_budget(
-        self, hop_allowed: bool, t: Clocks, reason: str = "", time_to_next_hop_s: float = math.nan
+        self,
+        hop_allowed: bool,
+        t: Clocks,
+        reason: str = "",
+        time_to_next_hop_s: float = math.nan,
+        hibernate: bool = False,
     ) -> None:
         """The power monitor's verdict: may the robot pay for a hop now; if not, the planner's
         words and how long (s of the node clock) until it may (inf: not foreseen, NaN: not
-        said). An ENERGY_LOW refusal carries both, and the node time it becomes possible."""
+        said). An ENERGY_LOW refusal carries both, and the node time it becomes possible.
+        ``hibernate``: the planner's decision is HIBERNATE (:mod:`~hopper_core.cycle.hibernation`)."""
+        self.hibernation.on_decision(hibernate, reason.strip(), t.node_s)
         self._energy_ok = hop_allowed
         self._budget_seen_steady = t.steady_s
         self._budget_reason = reason.strip()
@@ -597,8 +655,9 @@ class CycleSupervisor:
             steering_rad=steering.position
             if steering and math.isfinite(steering.position)
             else math.nan,
-            servos_online=online,
-            board_link_up=board_fresh and board.link_up,
+            # Asleep, the board cut the servos and its link goes quiet: not a fault.
+            servos_online=online or self.hibernation.asleep,
+            board_link_up=(board_fresh and board.link_up) or self.hibernation.asleep,
             deadman=self.teleop.deadman(steady),
             energy_ok=self._energy_allows(steady),
             steady_s=steady,
@@ -640,7 +699,7 @@ class CycleSupervisor:
             self.ctl.start_up_failed(verdict.text, verdict.fault)
             # The safe hold goes out now: the control step waits for sensors that may never
             # come (a screw a dead predecessor left turning must stop all the same).
-            self._commands(self.ctl.take_commands())
+            self._commands(self.ctl.take_commands(), t)
             self._note_phase(t)
         else:
             self._log("info", "start-up: every input is in")
@@ -679,10 +738,68 @@ class CycleSupervisor:
                 steering = snapshot.steering_rad if snapshot is not None else math.nan
             except Exception:
                 pass
-            self._commands(self.ctl.internal_fault(text, steering))
+            self._commands(self.ctl.internal_fault(text, steering), t)
             self._note_phase(t)
             self._resolve(t)
             self.fx.state = True
+
+    def _night(self, t: Clocks, sensors: Sensors) -> None:
+        """The planner's HIBERNATE, acted on at rest: a held spring discharged, then the board
+        asked (:mod:`~hopper_core.cycle.hibernation`)."""
+        ctl = self.ctl
+        idle = not ctl.busy and not self.goal_active and ctl.phase in (Phase.IDLE, Phase.LOCKED)
+        action = self.hibernation.step(t.node_s, idle, ctl.phase is Phase.LOCKED)
+        words = self.hibernation.words or "the planner says hibernate"
+        if action is SleepAction.DISCHARGE:
+            self._log("info", f"discharging the spring for the night ({words})")
+            begun = self.begin(Operation.DISCHARGE, t)
+            if begun.ok:
+                self._sleep_run_id = begun.run_id
+            else:
+                self.hibernation.discharge_failed(t.node_s)
+        elif action is SleepAction.ASK:
+            self._log("info", f"asking the board to hibernate ({words})")
+            self._event(t, "hibernation", "asked", words)
+            self.fx.hibernate = self.wake_settings(t)
+            self._asked_wake_s = self.fx.hibernate.wake_after_s
+
+    def asleep_refusal(self, word: str, t: Clocks) -> tuple[int, str] | None:
+        """While the robot hibernates, the refusal of any request (an energy decision: a
+        mission asks again when the planner says); None when it is awake."""
+        if not self.hibernation.asleep:
+            return None
+        words = "the robot hibernates (the board cuts the servos)"
+        said = self.energy_refusal(t)
+        return requests.refusal(
+            word, self.ctl.phase, ErrorCode.ENERGY_LOW, f"{words}; {said}" if said else words
+        )
+
+    def wake_settings(self, t: Clocks) -> WakeSettings:
+        """How the board is asked to wake: by light, and by time when the planner says when the
+        next hop is (its time to the next hop; a board cut in daylight waits for dark before
+        light can wake it, and a robot put to sleep to charge must wake for its hop)."""
+        until = self._budget_until_node_s
+        if not (math.isfinite(until) and until > t.node_s):
+            return self.wake
+        return replace(self.wake, wake_after_s=min(until - t.node_s, MAX_WAKE_AFTER_S))
+
+    def on_hibernate_answer(self, code: int, message: str, t: Clocks) -> None:
+        """The board's answer to the night's HIBERNATE (board/hibernate's code and words)."""
+        ok = code == ErrorCode.NONE
+        self.hibernation.answered(ok, t.node_s)
+        if ok:
+            text = (
+                f"the board acknowledged HIBERNATE: the servos and this computer are cut in "
+                f"{self.wake.shutdown_s:.0f} s, they wake by light"
+                + (f" or in {self._asked_wake_s:.0f} s" if self._asked_wake_s > 0.0 else "")
+            )
+            self._log("info", text)
+            self._event(t, "hibernation", "asleep", text)
+        else:
+            retry = self.config.hibernate_retry_s
+            self.refuse(
+                t, f"hibernate refused by the board ({message}); asked again in {retry:.0f} s"
+            )
 
     def pace_ticks(self) -> bool:
         """The tick's period: rest_rate_hz while nothing runs in IDLE, LOCKED or FAULT (the
@@ -711,7 +828,8 @@ class CycleSupervisor:
             self.teleop.idle()
         setpoints = self.ctl.update(sensors)
         self._predict_if_needed(t)
-        self._commands(setpoints)
+        self._commands(setpoints, t)
+        self._night(t, sensors)
         if self.ctl.phase is Phase.TAKEOFF and self._predicted is not None:
             self.hop_count += 1
             self._predicted = None
@@ -785,6 +903,9 @@ class CycleSupervisor:
             self.fx.phase_changed = True
         if self.ctl.outcome is not None:
             self.fx.outcomes.append(self.ctl.outcome)
+            outcome = self.ctl.outcome
+            if outcome.run_id == self._sleep_run_id and outcome.code is not ErrorCode.NONE:
+                self.hibernation.discharge_failed(t.node_s)
 
     # ----- durable state --------------------------------------------------------------------
     def _persist(self, t: Clocks) -> None:
@@ -973,8 +1094,12 @@ class CycleSupervisor:
         return [self.odometry.start, *(landing.pose for landing in self.odometry.landings)]
 
     # ----- requests -------------------------------------------------------------------------
-    def begin(self, operation: Operation, t: Clocks, **kwargs: float) -> Begun:
-        """Start ``operation``, or refuse it with its code and words."""
+    def begin(
+        self, operation: Operation, t: Clocks, override_energy: bool = False, **kwargs: float
+    ) -> Begun:
+        """Start ``operation``, or refuse it with its code and words. ``override_energy``: the
+        operator's override of the energy planner (a charge, a hop); when it overrides a no, the
+        event log records it with the planner's words."""
         word = requests.WORDS[operation]
         ctl = self.ctl
         sensors = self.sensors(t)
@@ -985,11 +1110,15 @@ class CycleSupervisor:
                     word, ctl.phase, ErrorCode.HARDWARE_FAULT, "no board/state or servo/states yet"
                 ),
             )
+        asleep = self.asleep_refusal(word, t)
+        if asleep is not None:
+            return self._refused(t, *asleep)
         phase_refusal = requests.wrong_phase(operation, ctl.phase, ctl.busy)
         if phase_refusal is not None:
             return self._refused(t, *phase_refusal)
+        overrides = override_energy and not sensors.energy_ok
         try:
-            ctl.start(operation, sensors, **kwargs)
+            ctl.start(operation, sensors, override_energy=override_energy, **kwargs)
         except TransitionRefusedError as e:
             reason = e.reason
             if e.code is ErrorCode.ENERGY_LOW:
@@ -998,9 +1127,14 @@ class CycleSupervisor:
         except CommandError as e:
             code = ErrorCode.BUSY if ctl.busy else ErrorCode.INVALID_ARGUMENT
             return self._refused(t, *requests.refusal(word, ctl.phase, code, str(e), ctl.busy))
+        if overrides:
+            said = self.energy_refusal(t) or "the energy budget said no"
+            text = f"{word}: energy overridden by the operator ({said})"
+            self._log("warning", text)
+            self._event(t, "override", word, said)
         self.last_prediction = None  # a result never carries an earlier hop's prediction
         # The operation's first commands go out now, not at the next control tick.
-        self._commands(ctl.take_commands())
+        self._commands(ctl.take_commands(), t)
         self._note_phase(t)
         self.pace_ticks()
         return Begun(ErrorCode.NONE, "", ctl.run_id)
@@ -1077,12 +1211,20 @@ class CycleSupervisor:
         self._resolve(t)
         return True
 
-    def charge_run(self, level: float, t: Clocks) -> ChargeRun:
-        """The charge service: the level checked, a held charge brought to it, then charged."""
-        return ChargeRun(self, level, t)
+    def charge_run(self, level: float, t: Clocks, override_energy: bool = False) -> ChargeRun:
+        """The charge service: the level checked, a held charge brought to it, then charged
+        (``override_energy``: the operator's override of the energy planner)."""
+        return ChargeRun(self, level, t, override_energy)
 
     def hop_goal(
-        self, heading_rad: float, target: int, charge_level: float, range_m: float, t: Clocks
+        self,
+        heading_rad: float,
+        target: int,
+        charge_level: float,
+        range_m: float,
+        t: Clocks,
+        *,
+        override_energy: bool = False,
     ) -> HopGoalRun:
         """A hop goal, checked: the steps to run (or a refusal as its first and last step)."""
         return HopGoalRun(
@@ -1092,6 +1234,18 @@ class CycleSupervisor:
             charge_level=charge_level,
             range_m=range_m,
             t=t,
+            override_energy=override_energy,
+        )
+
+    def hop_goal_of(self, goal: HopGoalFields, t: Clocks) -> HopGoalRun:
+        """:meth:`hop_goal` of a goal message's fields (hopper_msgs/Hop's goal has them)."""
+        return self.hop_goal(
+            float(goal.heading),
+            int(goal.target),
+            float(goal.charge_level),
+            float(goal.range),
+            t,
+            override_energy=bool(goal.override_energy),
         )
 
     # ----- outputs --------------------------------------------------------------------------
@@ -1283,7 +1437,14 @@ class GoalStep:
     result: HopResultView | None = None
 
 
-def held_charge_steps(sup: CycleSupervisor, level: float) -> list[GoalStep]:
+def charging(level: float, override_energy: bool) -> dict[str, float]:
+    """The arguments of a charge step (the operator's energy override only when given)."""
+    return {"charge_level": level, **({"override_energy": True} if override_energy else {})}
+
+
+def held_charge_steps(
+    sup: CycleSupervisor, level: float, override_energy: bool = False
+) -> list[GoalStep]:
     """The operations that bring a held spring to ``level`` (top up, or discharge and charge;
     none from IDLE or within the tolerance), as steps."""
     steps = []
@@ -1291,7 +1452,9 @@ def held_charge_steps(sup: CycleSupervisor, level: float) -> list[GoalStep]:
         if step is requests.Step.DISCHARGE:
             steps.append(GoalStep(StepKind.OPERATE, Operation.DISCHARGE))
         else:
-            steps.append(GoalStep(StepKind.OPERATE, Operation.CHARGE, {"charge_level": level}))
+            steps.append(
+                GoalStep(StepKind.OPERATE, Operation.CHARGE, charging(level, override_energy))
+            )
     return steps
 
 
@@ -1309,8 +1472,10 @@ class HopGoalRun:
         charge_level: float,
         range_m: float,
         t: Clocks,
+        override_energy: bool = False,
     ) -> None:
         self.sup = sup
+        self._override = override_energy
         self._owner = False  # this goal drives the cycle (not a refused second one)
         self._steps: list[GoalStep] = []
         self._done: GoalStep | None = None
@@ -1323,6 +1488,10 @@ class HopGoalRun:
                 "hop", ctl.phase, ErrorCode.BUSY, "another request is running", True
             )
             self._refuse(code, text, t)
+            return
+        asleep = sup.asleep_refusal("hop", t)  # before the checks of servos that have no power
+        if asleep is not None:
+            self._refuse(*asleep, t)
             return
         sup.goal_active = self._owner = True
         sup.measured = None
@@ -1368,7 +1537,7 @@ class HopGoalRun:
     def _charge_known(self, charge: float) -> None:
         """The charge to hop with: steps to bring the held one to it, then the hop."""
         self._charge = charge
-        steps = held_charge_steps(self.sup, charge)
+        steps = held_charge_steps(self.sup, charge, self._override)
         if steps:
             status = f"bringing the held charge to {charge:.2f} first"
             steps[0] = replace(steps[0], status=status)
@@ -1377,7 +1546,7 @@ class HopGoalRun:
             GoalStep(
                 StepKind.OPERATE,
                 Operation.HOP,
-                {"charge_level": charge, "heading_rad": self._heading},
+                {**charging(charge, self._override), "heading_rad": self._heading},
             )
         )
 
@@ -1455,8 +1624,11 @@ class ChargeRun:
     """The charge service as steps: a held charge topped up, or discharged and charged again,
     to the level asked for; from IDLE one charge. DONE carries the code and words."""
 
-    def __init__(self, sup: CycleSupervisor, level: float, t: Clocks) -> None:
+    def __init__(
+        self, sup: CycleSupervisor, level: float, t: Clocks, override_energy: bool = False
+    ) -> None:
         self.sup = sup
+        self._override = override_energy
         self.level = math.nan
         self._steps: list[GoalStep] = []
         self._done: GoalStep | None = None
@@ -1465,12 +1637,12 @@ class ChargeRun:
             self._end(checked.code, checked.message)
             return
         self.level = checked
-        self._steps = held_charge_steps(sup, checked)
+        self._steps = held_charge_steps(sup, checked, override_energy)
         if not self._steps and sup.ctl.phase is Phase.LOCKED:
             self._end(ErrorCode.NONE, "")  # held within the tolerance already
         elif not self._steps:  # from IDLE: one charge (or its refusal, with the words)
             self._steps.append(
-                GoalStep(StepKind.OPERATE, Operation.CHARGE, {"charge_level": checked})
+                GoalStep(StepKind.OPERATE, Operation.CHARGE, charging(checked, override_energy))
             )
 
     def _end(self, code: int, message: str) -> None:
@@ -1491,7 +1663,7 @@ class ChargeRun:
         elif step.operation is Operation.DISCHARGE and self.sup.ctl.phase is not Phase.LOCKED:
             # Discharged to IDLE: the charge that follows starts from the retracted stop.
             self._steps = [
-                GoalStep(StepKind.OPERATE, Operation.CHARGE, {"charge_level": self.level})
+                GoalStep(StepKind.OPERATE, Operation.CHARGE, charging(self.level, self._override))
             ]
         elif not self._steps:
             self._end(ErrorCode.NONE, message)
