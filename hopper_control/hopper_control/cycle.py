@@ -14,8 +14,9 @@ Authorisation (docs/authorisation.md): every goal, service request and teleop co
 signed by an operator key, every servo/states, board/state and power/budget message by a node key
 (hopper_ros.auth.NodeAuth, the checks in hopper_core.auth); a refusal answers UNAUTHORIZED or
 drops the message, so nothing an unsigned message asks is done. What the cycle sends the driver
-(servo/commands) it signs with its own key. A hop cannot be cancelled (action_msgs/CancelGoal has
-no room for a signature): ``hopper/abort`` stops it.
+(servo/commands) it signs with its own key. The hop action is hopper_ros.hop_action (a hop cannot
+be cancelled with auth required: action_msgs/CancelGoal has no room for a signature;
+``hopper/abort`` stops it).
 """
 
 from __future__ import annotations
@@ -23,8 +24,6 @@ from __future__ import annotations
 import os
 from typing import Any
 
-from rclpy.action import CancelResponse, GoalResponse
-from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.subscription import MessageInfo
@@ -38,20 +37,15 @@ from hopper_core.cycle.supervisor import (
     Clocks,
     CycleSupervisor,
     Effects,
-    GoalEnd,
-    HopResultView,
     SupervisorConfig,
-    goal_end,
     restored_record,
     supervisor_inputs,
 )
 from hopper_core.dynamics.worker import PredictionWorker
 from hopper_core.power.spring import SpringEnergyCurve
-from hopper_msgs.action import Hop
 from hopper_msgs.msg import (
     BoardState,
     EnergyBudget,
-    ErrorCode,
     ServoStates,
     TeleopCommand,
 )
@@ -65,14 +59,13 @@ from hopper_ros.convert import (
     servo_reading,
 )
 from hopper_ros.convert_cycle import (
-    hop_feedback,
-    hop_result,
     prediction_report,
     teleop_input,
 )
 from hopper_ros.coro import Signal
 from hopper_ros.cycle_outputs import CycleOutputs
 from hopper_ros.durable import EventLogWriter
+from hopper_ros.hop_action import HopAction
 from hopper_ros.node import Node
 from hopper_ros.parameters import declare_config
 from hopper_ros.runner import run
@@ -108,7 +101,6 @@ class CycleNode(Node):
         self._waiters: dict[int, Signal[Outcome]] = {}  # run id -> its Outcome, once in
         self._wake = coro.Broadcast()  # at a phase change, an outcome and at 2 Hz
         self._steps = StepDriver(self._begin, self._t, self._wake)
-        self._hop_goal: ServerGoalHandle | None = None
         self._auth = NodeAuth(self, signs=True, on_refusal=self._auth_refused)
 
         self.subscribe(BoardState, names.BOARD_STATE, self._on_board)
@@ -134,13 +126,8 @@ class CycleNode(Node):
             self.create_service(
                 srv_type, names.CYCLE_SERVICES[name], handler, callback_group=services
             )
-        self._action = coro.ActionServer(
-            self,
-            Hop,
-            names.HOP_ACTION,
-            execute_callback=self._execute_hop,
-            goal_callback=lambda _goal: GoalResponse.ACCEPT,  # refusals abort with their code
-            cancel_callback=self._on_hop_cancel,
+        self._hop = HopAction(
+            self, self.supervisor, self._steps, self._auth, t=self._t, apply=self._apply
         )
         self.create_timer(1.0, self._out.odometry)
         self._tick_timer = self.create_timer(self.supervisor.control_period_s, self._control)
@@ -354,73 +341,6 @@ class CycleNode(Node):
             )
         response.heading = self.supervisor.ctl.heading_rad
         return response
-
-    # ----- the hop action -----------------------------------------------------------------
-    def _on_hop_cancel(self, goal_handle: ServerGoalHandle) -> CancelResponse:
-        """Cancel = abort, except while the jump is under way (nothing can stop it then). With
-        auth required a cancel is refused: action_msgs/CancelGoal carries no signature (the
-        signed ``hopper/abort`` stops a hop)."""
-        if self._auth.required:
-            return CancelResponse.REJECT
-        if goal_handle is not self._hop_goal:
-            return CancelResponse.ACCEPT  # not driving the cycle now: the goal ends itself
-        accepted = self.supervisor.cancel_goal(self._t())
-        self._apply()
-        return CancelResponse.ACCEPT if accepted else CancelResponse.REJECT
-
-    async def _execute_hop(self, goal_handle: ServerGoalHandle) -> Hop.Result:
-        goal = goal_handle.request
-        sup = self.supervisor
-        refused = self._auth.refuse_request(names.HOP_ACTION, goal, OPERATOR)
-        if refused is not None:  # before the supervisor sees it: no running hop is touched
-            now = sup.result(int(refused.code), str(refused), self._t())
-            goal_handle.abort()
-            return hop_result(
-                HopResultView(
-                    int(refused.code),
-                    str(refused),
-                    spring_held=now.spring_held,
-                    held_charge_level=now.held_charge_level,
-                )
-            )
-        try:
-            run_ = sup.hop_goal_of(goal, self._t())
-            self._apply()
-            if not run_.done:
-                self._hop_goal = goal_handle
-            result = await self._steps.run(
-                run_,
-                lambda: goal_handle.is_cancel_requested,
-                lambda status: self._feedback(goal_handle, status),
-            )
-            self._apply()
-            return self._finish_goal(goal_handle, result)
-        except Exception as e:  # no exception escapes a callback: it becomes the result
-            text = f"hop failed inside the cycle node: {type(e).__name__}: {e}"
-            self.get_logger().error(text)
-            sup.goal_active = False
-            return self._finish_goal(goal_handle, HopResultView(ErrorCode.INTERNAL, text))
-        finally:
-            if self._hop_goal is goal_handle:
-                self._hop_goal = None
-
-    def _feedback(self, goal_handle: ServerGoalHandle, status: str = "") -> None:
-        phase, progress, charge, text = self.supervisor.feedback(status)
-        goal_handle.publish_feedback(hop_feedback(phase, progress, charge, text))
-
-    def _finish_goal(self, goal_handle: ServerGoalHandle, view: HopResultView) -> Hop.Result:
-        end = goal_end(view, goal_handle.is_cancel_requested)
-        if end is GoalEnd.SUCCEEDED:
-            phase, _, charge, _ = self.supervisor.feedback()
-            goal_handle.publish_feedback(
-                hop_feedback(phase, 1.0, charge, f"done: {view.error_msg}")
-            )
-            goal_handle.succeed()
-        elif end is GoalEnd.CANCELED:
-            goal_handle.canceled()
-        else:
-            goal_handle.abort()
-        return hop_result(view)
 
     def destroy_node(self) -> None:
         self._predictor.stop()
