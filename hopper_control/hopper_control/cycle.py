@@ -26,7 +26,6 @@ from typing import Any
 
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.clock import Clock, ClockType
-from rclpy.subscription import MessageInfo
 
 import hopper_msgs.srv
 from hopper_core import names
@@ -200,20 +199,20 @@ class CycleNode(Node):
             response.phase = int(self.supervisor.ctl.phase)
         return True
 
-    def _on_board(self, msg: BoardState, info: MessageInfo) -> None:
-        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE, info) is not None:
+    def _on_board(self, msg: BoardState) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
             return  # a stranger's board/state latches nothing: the freshness runs on ours
         self.supervisor.on_board(board_reading_or_why(msg), self._t())
         self._apply()
 
-    def _on_servos(self, msg: ServoStates, info: MessageInfo) -> None:
-        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE, info) is not None:
+    def _on_servos(self, msg: ServoStates) -> None:
+        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE) is not None:
             return
         self.supervisor.on_servos([servo_reading(s) for s in msg.servos], self._t())
         self._apply()
 
-    def _on_budget(self, m: EnergyBudget, info: MessageInfo) -> None:
-        if self._auth.refuse_stream(names.BUDGET, m, NODE, info) is not None:
+    def _on_budget(self, m: EnergyBudget) -> None:
+        if self._auth.refuse_stream(names.BUDGET, m, NODE) is not None:
             return
         self.supervisor.on_budget(t=self._t(), **budget_verdict(m))
 
@@ -221,8 +220,8 @@ class CycleNode(Node):
         self.supervisor.on_hibernate_answer(code, words, self._t())
         self._apply()
 
-    def _on_teleop(self, msg: TeleopCommand, info: MessageInfo) -> None:
-        if self._auth.refuse_stream(names.TELEOP, msg, OPERATOR, info) is not None:
+    def _on_teleop(self, msg: TeleopCommand) -> None:
+        if self._auth.refuse_stream(names.TELEOP, msg, OPERATOR) is not None:
             return  # refreshes no deadman and no teleop timeout
         self.supervisor.on_teleop(teleop_input(msg), self._t())
         self._apply()

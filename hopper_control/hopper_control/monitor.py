@@ -17,7 +17,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.clock import Clock, ClockType
-from rclpy.subscription import MessageInfo
 
 from hopper_core import names
 from hopper_core.config import check, param
@@ -113,8 +112,8 @@ class MonitorNode(Node):
         else:
             health.rejected(self._now_s(), verdict.reason)
 
-    def _on_servo_states(self, msg: ServoStates, info: MessageInfo) -> None:
-        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE, info) is not None:
+    def _on_servo_states(self, msg: ServoStates) -> None:
+        if self._auth.refuse_stream(names.SERVO_STATES, msg, NODE) is not None:
             return
         try:
             verdict = check_servo_readings(self._table, [servo_reading(s) for s in msg.servos])
@@ -122,8 +121,8 @@ class MonitorNode(Node):
             verdict = Verdict(False, f"unreadable message: {e}")
         self._record(names.SERVO_STATES, verdict)
 
-    def _on_board_state(self, msg: BoardState, info: MessageInfo) -> None:
-        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE, info) is not None:
+    def _on_board_state(self, msg: BoardState) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
             return
         try:
             verdict = check_board(board_reading(msg))

@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.subscription import MessageInfo
 from sensor_msgs.msg import BatteryState
 
 from hopper_core import names
@@ -205,8 +204,8 @@ class PowerMonitorNode(Node):
         """(writer thread) Said in the diagnostics as well as the log; the next period retries."""
         self._restored = text
 
-    def _on_board_state(self, msg: BoardState, info: MessageInfo) -> None:
-        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE, info) is not None:
+    def _on_board_state(self, msg: BoardState) -> None:
+        if self._auth.refuse_stream(names.BOARD_STATE, msg, NODE) is not None:
             return
         try:
             reading = board_reading(msg)

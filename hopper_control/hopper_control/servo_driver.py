@@ -28,7 +28,6 @@ from typing import Any, TypeVar
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.subscription import MessageInfo
 
 from hopper_core import names
 from hopper_core.cli.realtime import SystemClock
@@ -216,8 +215,8 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
         return servo_state(r, self._stamp(r.stamp), self._stamp(r.slow_stamp))
 
     # ----- ROS callbacks: convert, enqueue, never touch the port ------------------------------
-    def _on_commands(self, msg: ServoCommands, info: MessageInfo) -> None:
-        refused = self.auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE, info)
+    def _on_commands(self, msg: ServoCommands) -> None:
+        refused = self.auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE)
         if refused is not None:  # dropped: the screw and the pawl obey the cycle only
             self.last_refusal = f"refused: {refused}"
             return

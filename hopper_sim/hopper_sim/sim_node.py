@@ -38,8 +38,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from rclpy.subscription import MessageInfo
-
 from hopper_core import names
 from hopper_core.errors import CommandError
 from hopper_core.world import reporting
@@ -129,8 +127,8 @@ class SimNode(Node):
         self._log.close()
         super().destroy_node()
 
-    def _on_commands(self, msg: ServoCommands, info: MessageInfo) -> None:
-        refused = self._auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE, info)
+    def _on_commands(self, msg: ServoCommands) -> None:
+        refused = self._auth.refuse_stream(names.SERVO_COMMANDS, msg, NODE)
         if refused is not None:  # dropped: the simulated servos obey the cycle only
             self._refusals.add(str(refused))
             return
@@ -141,9 +139,9 @@ class SimNode(Node):
                 self._refusals.add(str(e))
                 self.get_logger().warning(f"refused servo command: {e}")
 
-    def _on_budget(self, msg: EnergyBudget, info: MessageInfo) -> None:
+    def _on_budget(self, msg: EnergyBudget) -> None:
         """The power monitor's next hop: sim time may leap to it while the robot rests."""
-        if self._auth.refuse_stream(names.BUDGET, msg, NODE, info) is not None:
+        if self._auth.refuse_stream(names.BUDGET, msg, NODE) is not None:
             return  # a stranger's budget makes no leap
         wait = float(msg.time_to_next_hop)
         self._sim.hold(reporting.budget_hold(msg.hop_allowed, stamp_s(msg.header.stamp), wait))

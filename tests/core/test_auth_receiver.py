@@ -103,3 +103,29 @@ def test_a_table_that_does_not_load_keeps_the_old_one_and_says_so_once(keys: Pat
     assert guard.reload() is None  # once
     assert guard.diagnostics()[0] == "error"
     assert guard.keys is not None and "dev-operator" in guard.keys
+
+
+def test_a_stream_has_its_own_window_wider_than_a_requests(keys: Path) -> None:
+    """A board/state held 5 s by a starved executor is still the board link's (the stream
+    window, 10 s by default); a request 5 s old is refused (2 s); past the stream window, a
+    stream message is refused too."""
+    clock = Clock()
+    config = AuthConfig()
+    assert config.stream_window_s > config.window_s
+    guard = NodeGuard(config, "cycle", "/", clock, auth_dir=str(keys))
+    sent_at = Clock()
+    node = signer_for(keys / "node.yaml", None, "/", sent_at)
+    operator = signer_for(keys / "operator.yaml", None, "/", sent_at)
+    request = {"charge_level": 0.5}
+    stream = node.sign("board/state", SCHEMA, request)
+    asked = operator.sign("hopper/charge", SCHEMA, request)
+    clock.t = T0 + 5.0
+    assert guard.check_stream("board/state", SCHEMA, request, stream) is not None
+    with pytest.raises(AuthError) as e:
+        guard.check_request("hopper/charge", SCHEMA, request, asked)
+    assert e.value.check.value == "stamp" and "+-2 s" in str(e.value)
+    late = node.sign("board/state", SCHEMA, request)
+    clock.t = T0 + config.stream_window_s + 0.5
+    with pytest.raises(AuthError) as e:
+        guard.check_stream("board/state", SCHEMA, request, late)
+    assert e.value.check.value == "stamp" and f"+-{config.stream_window_s:g} s" in str(e.value)

@@ -227,28 +227,6 @@ def test_a_stamp_inside_the_window_passes_both_ways() -> None:
     assert v.accepted == 2
 
 
-def test_the_window_is_measured_to_the_arrival_not_to_the_check() -> None:
-    """A message received in time but checked 5 s later (a starved executor) passes when its
-    arrival is known; one that arrived late does not, and an arrival from the future is not
-    believed (the check's own clock bounds it)."""
-    clock = Wall()
-    request = servo_commands()
-    s, v = signer(ALICE, Wall(T0)), verifier(clock)
-    clock.t = T0 + 5.0
-    assert refused(v, request, s.sign(COMMANDS, SERVOS, request)).check is Check.STAMP
-    v.verify(COMMANDS, SERVOS, request, s.sign(COMMANDS, SERVOS, request), received_s=T0 + 0.1)
-    late = s.sign(COMMANDS, SERVOS, request)
-    with pytest.raises(AuthError) as e:
-        v.verify(COMMANDS, SERVOS, request, late, received_s=T0 + 2.5)
-    assert e.value.check is Check.STAMP and "+2.500 s" not in e.value.reason
-    assert "-2.500 s" in e.value.reason
-    ahead = s.sign(COMMANDS, SERVOS, request)  # signed at T0: 5 s behind the check's clock
-    with pytest.raises(AuthError) as e:
-        v.verify(COMMANDS, SERVOS, request, ahead, received_s=T0 + 60.0)
-    assert e.value.check is Check.STAMP and "-5.000 s" in e.value.reason
-    assert v.accepted == 1
-
-
 def test_a_replay_and_a_lower_counter() -> None:
     clock = Wall()
     s, v = signer(ALICE, clock), verifier(clock)

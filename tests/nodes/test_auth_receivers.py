@@ -4,7 +4,6 @@ parameter gate refuses an rclpy set and passes a signed ~/set_live_parameters.""
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 from typing import Any
 
@@ -354,35 +353,6 @@ def test_sim_refuses_an_unsigned_hibernate_and_a_strangers_budget(
 
 
 # ----- the parameter gate -----------------------------------------------------------------------
-def test_a_stream_waiting_for_a_busy_executor_is_judged_by_its_arrival(
-    ros_context: Context, executor: SingleThreadedExecutor
-) -> None:
-    """The stamp's window is measured to when DDS received a stream message (MessageInfo), not
-    to the callback: a signed board/state that waited 1 s for an executor that did not spin is
-    accepted by a 0.3 s window; so the busy machine's backlog is no stranger."""
-    node = MonitorNode(
-        context=ros_context, parameter_overrides=[Parameter("auth.window_s", value=0.3)]
-    )
-    probe = Node("auth_probe", context=ros_context)
-    for n in (node, probe):
-        executor.add_node(n)
-    try:
-        boards = probe.create_publisher(BoardState, names.BOARD_STATE, qos.of(names.BOARD_STATE))
-        assert spin_until(executor, lambda: boards.get_subscription_count() > 0, 10.0)
-        streams = node._auth.guard.streams
-        assert streams is not None
-        before = streams.accepted
-        boards.publish(sign(BoardState(link_up=True), names.BOARD_STATE, key="node"))
-        time.sleep(1.0)  # nothing spins: the message waits in the reader, past the window
-        assert spin_until(executor, lambda: streams.accepted > before, 10.0), dict(
-            node._auth.guard.refused
-        )
-        assert not node._auth.guard.refused
-    finally:
-        for n in (probe, node):
-            n.destroy_node()
-
-
 def test_parameter_sets_need_the_signed_service(
     ros_context: Context, executor: SingleThreadedExecutor
 ) -> None:

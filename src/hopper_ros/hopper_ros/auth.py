@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import functools
 import os
-from collections.abc import Callable, Collection, Mapping
+from collections.abc import Callable, Collection
 from typing import Any
 
 from rcl_interfaces.msg import SetParametersResult
@@ -129,21 +129,10 @@ class NodeAuth:
         return self._refuse(self.guard.check_request, interface, request, roles, stream=False)
 
     def refuse_stream(
-        self,
-        interface: str,
-        msg: Any,
-        roles: Collection[Role] = NODE,
-        info: Mapping[str, Any] | None = None,
+        self, interface: str, msg: Any, roles: Collection[Role] = NODE
     ) -> AuthError | None:
-        """None if a stream's ``msg`` is signed by an accepted key; else the refusal. ``info``:
-        the subscription's MessageInfo (a callback that takes two arguments gets it): the
-        stamp's window is then measured to when DDS received the message, not to the callback
-        (a starved executor must not turn a timely message into a stale one)."""
-        received = 0 if info is None else int(info.get("received_timestamp") or 0)
-        check_ = functools.partial(
-            self.guard.check_stream, received_s=received * 1e-9 if received else None
-        )
-        return self._refuse(check_, interface, msg, roles, stream=True)
+        """None if a stream's ``msg`` is signed by an accepted key; else the refusal."""
+        return self._refuse(self.guard.check_stream, interface, msg, roles, stream=True)
 
     def _refuse(
         self,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hopper_core.auth.verify import DEFAULT_WINDOW_S
+from hopper_core.auth.verify import DEFAULT_STREAM_WINDOW_S, DEFAULT_WINDOW_S
 from hopper_core.config import check, param
 
 
@@ -29,7 +29,19 @@ class AuthConfig:
     key_file: str = param("", "", "this node's own key, for what it signs (mode 0600)")
     counter_dir: str = param("", "", "directory of this node's durable counter stores")
     window_s: float = param(
-        DEFAULT_WINDOW_S, "s", "largest distance of a stamp from the robot's wall clock", 0.05, 60.0
+        DEFAULT_WINDOW_S,
+        "s",
+        "largest distance of a request's or a goal's stamp from the robot's wall clock",
+        0.05,
+        60.0,
+    )
+    stream_window_s: float = param(
+        DEFAULT_STREAM_WINDOW_S,
+        "s",
+        "largest distance of a stream message's stamp from the robot's wall clock (the robot's "
+        "own nodes: a starved executor may hold their messages for seconds)",
+        0.05,
+        60.0,
     )
     stream_flush_s: float = param(
         1.0, "s", "a stream's accepted counters are written at most this often", 0.0, 60.0

@@ -188,7 +188,7 @@ class NodeGuard:
                 seen("streams", config.stream_flush_s, run_write),
                 namespace,
                 now,
-                config.window_s,
+                config.stream_window_s,
             )
             self.keys: KeyStore | None = keys
         else:
@@ -225,20 +225,9 @@ class NodeGuard:
         message: object,
         auth: object,
         roles: Collection[Role] = (Role.NODE,),
-        *,
-        received_s: float | None = None,
     ) -> Accepted | None:
-        """Accept a stream's message, or raise AuthError (counted). ``received_s``: when the
-        middleware received it (wall clock), for the stamp's window."""
-        return self._check(
-            self.streams,
-            interface,
-            schema,
-            message,
-            auth=auth,
-            roles=roles,
-            received_s=received_s,
-        )
+        """Accept a stream's message, or raise AuthError (counted)."""
+        return self._check(self.streams, interface, schema, message, auth=auth, roles=roles)
 
     def _check(
         self,
@@ -249,12 +238,11 @@ class NodeGuard:
         *,
         auth: object,
         roles: Collection[Role],
-        received_s: float | None = None,
     ) -> Accepted | None:
         if not self.required or verifier is None:
             return None
         try:
-            return verifier.verify(interface, schema, request, auth, roles, received_s=received_s)
+            return verifier.verify(interface, schema, request, auth, roles)
         except AuthError as e:
             self.refused[f"{interface}: {e.check.value}"] += 1
             self.last_refusal = f"{interface}: {e}"

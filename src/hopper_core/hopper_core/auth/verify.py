@@ -37,6 +37,13 @@ from hopper_core.errors import ConfigError, HopperError
 MAC_BYTES: Final = 32
 #: The default window, s: a stamp further than this from the receiver's clock is refused.
 DEFAULT_WINDOW_S: Final = 2.0
+#: The default window of the streams (servo/states, board/state, power/budget, servo/commands,
+#: teleop), s. Their senders are the robot's own nodes on the robot's clock, and a message is
+#: checked when its callback runs: on the 2-core companion a starved executor held board/state
+#: and servo/states 2.06 s (refused at 2 s, and the cycle then faulted on silence). Replays are
+#: the counters' to stop, freshness the consumer's (every reader checks the header stamp); the
+#: window only bounds how long a message captured before a receiver restart stays usable.
+DEFAULT_STREAM_WINDOW_S: Final = 10.0
 
 
 class Check(Enum):
@@ -175,24 +182,13 @@ class Verifier:
         request: object,
         authenticator: object,
         roles: Collection[Role] = (Role.OPERATOR,),
-        *,
-        received_s: float | None = None,
     ) -> Accepted:
         """Accept ``request`` (its fields without the authenticator, under ``schema``) sent on
         ``interface`` (its relative ROS name), or raise AuthError saying which check failed.
-        ``roles``: the roles that may use this interface. ``received_s``: when the middleware
-        received it (the same clock as ``now``), if known: the window then measures the clocks
-        and the network, not how long the message waited for a busy receiver's executor."""
+        ``roles``: the roles that may use this interface."""
         with self._lock:
             try:
-                return self._verify(
-                    interface.strip("/"),
-                    schema,
-                    request,
-                    authenticator,
-                    roles,
-                    received_s=received_s,
-                )
+                return self._verify(interface.strip("/"), schema, request, authenticator, roles)
             except AuthError as e:
                 self.refusals[e.check] += 1
                 raise
@@ -208,8 +204,6 @@ class Verifier:
         request: object,
         authenticator: object,
         roles: Collection[Role],
-        *,
-        received_s: float | None,
     ) -> Accepted:
         auth = Authenticator.from_fields(authenticator)
         key = self.keys.get(auth.key_id)
@@ -245,9 +239,7 @@ class Verifier:
                 Check.BAD_MAC,
                 f"the mac does not match this request on {interface} signed with key {shown}",
             )
-        # Never later than now: an arrival time from the future is not believed.
-        arrived = now if received_s is None else min(received_s, now)
-        offset = auth.stamp.seconds - arrived
+        offset = auth.stamp.seconds - now
         if abs(offset) > self.window_s:
             raise AuthError(
                 Check.STAMP,
