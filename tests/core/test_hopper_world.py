@@ -9,13 +9,14 @@ from functools import cache
 import pytest
 from _world_helpers import table
 
-from hopper_core.dynamics import HopResult, RestState, simulate_hop
+from hopper_core.dynamics import HopResult, RestPose, RestState, simulate_hop
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import HopperParams
 from hopper_core.robot import (
     MODE_JOINT,
     MODE_WHEEL,
     NO_LOAD_SPEED_RAD_S,
+    NOMINAL_VOLTAGE_V,
     STALL_TORQUE_NM,
     ServoSetpoint,
     ServoTable,
@@ -28,6 +29,7 @@ from hopper_core.world import (
     StandInServos,
     WorldParams,
 )
+from hopper_core.world.hopper import RIGHTING_START_RAD
 
 DT = 0.01
 
@@ -174,6 +176,63 @@ def test_righting_follows_its_mechanics_time_and_moves_the_com() -> None:
     assert (world.x_m, world.y_m) == pytest.approx(rest.rest_point(start, 0.0, righted=True))
 
 
+def _step_current_a(world: HopperWorld) -> float:
+    """One step; the current the electronics and the servos drew in it (A, fully served)."""
+    volts, before = world.battery_voltage_v, world.load_j
+    world.step(DT)
+    return (world.load_j - before) / (volts * DT)
+
+
+def _righting_servo_draw(world: HopperWorld, limit_s: float) -> tuple[list[float], float]:
+    """Sweep the righting arm of a robot lying at rest; per step while it is still down with
+    the arm out, the righting servo's current (A: the step's draw less the same robot's with
+    that servo's torque off). Returns those currents and the time until upright (inf: not)."""
+    world.servo_bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=0.0, torque_enable=False))
+    others = _step_current_a(world)
+    world.servo_bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.3))
+    draws: list[float] = []
+    t0 = world.time_s
+    while not world.upright and world.time_s - t0 < limit_s:
+        current = _step_current_a(world)
+        if world.servo_bank.position(3) >= RIGHTING_START_RAD and not world.upright:
+            draws.append(current - others)
+    return draws, world.time_s - t0 if world.upright else math.inf
+
+
+def test_a_righting_draws_the_charge_its_mechanics_say() -> None:
+    """The righting servo's battery draw over the roll is the mechanics' (charge_as over
+    duration_s), not the arm's speed share; after it, the arm holds as any servo does."""
+    world = charged_world(1.0)
+    rest = _landed_down(world)
+    plan = rest.righting
+    assert plan is not None and plan.success
+    assert plan.charge_as * NOMINAL_VOLTAGE_V == pytest.approx(plan.energy_j, rel=1e-12)
+    draws, took = _righting_servo_draw(world, 30.0)
+    assert math.isfinite(took)
+    # Each step of the roll at the mechanics' mean current; the roll lasts its time (to a step).
+    assert draws == pytest.approx([plan.mean_current_a] * len(draws), rel=1e-9)
+    drawn = sum(draws) * DT
+    assert plan.charge_as - 1e-9 <= drawn <= plan.charge_as + plan.mean_current_a * DT + 1e-9
+
+
+def test_a_pose_the_model_cannot_right_stays_down_after_its_attempt_s_draw() -> None:
+    """Charge 0.3 lands on its back where the arm's range cannot roll it (the model's own
+    answer, no stand-in): the world keeps it down; the servo draws the attempt's charge."""
+    world = charged_world(0.3)
+    jump = _release_at_heading(world, 0.0)
+    rest = jump.rest
+    assert rest is not None and rest.pose is RestPose.ON_BACK
+    plan = rest.righting
+    assert plan is not None and not plan.success and "range" in plan.reason
+    assert plan.peak_torque_nm <= plan.torque_limit_nm  # within its torque: the range ran out
+    run_until(world, lambda: world.time_s >= jump.release_time_s + rest.rest_time_s + DT, 20.0)
+    draws, took = _righting_servo_draw(world, plan.duration_s + 5.0)
+    assert took == math.inf and not world.digital_inputs() & DI.UPRIGHT
+    attempt = draws[: math.ceil(plan.duration_s / DT - 1e-9)]
+    assert attempt == pytest.approx([plan.mean_current_a] * len(attempt), rel=1e-9)
+    assert max(draws[len(attempt) :]) < 0.5 * plan.mean_current_a  # then it holds
+
+
 def test_a_righting_the_mechanics_refuse_leaves_the_robot_down() -> None:
     hop = _hop(1.0)
     assert hop.rest is not None and hop.rest.righting is not None
@@ -218,9 +277,10 @@ def test_a_weaker_righting_servo_cannot_right_what_needs_more_torque() -> None:
     screw(world, 0.0)
     _landed_down(world)
     world.servo_bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.3))
-    for _ in range(int(2.0 * plan.duration_s / DT) + 100):
-        world.step(DT)
-    assert not world.upright
+    draws, took = _righting_servo_draw(world, 2.0 * plan.duration_s + 1.0)
+    assert took == math.inf and not world.upright
+    # Asked for more torque than it gives, the servo stalls: full-duty current while it pushes.
+    assert draws == pytest.approx([world.params.servo_current_a] * len(draws), rel=1e-9)
 
 
 def test_self_righting_needs_the_full_sweep() -> None:

@@ -143,7 +143,9 @@ class RightingResult:
     ``reason``: why not (empty on success); ``duration_s``: arm travel at the torque-limited
     speed; ``energy_j``: electrical energy drawn (J); ``work_j``: mechanical work of the arm
     (J); ``peak_torque_nm`` against ``torque_limit_nm`` (N·m); ``rolls``: faces it rolls over;
-    ``com_shift_m``: the COM's ground displacement along the heading when it is upright (m).
+    ``com_shift_m``: the COM's ground displacement along the heading when it is upright (m);
+    ``charge_as``: the charge the righting servo draws from the battery over ``duration_s``
+    (A·s; ``energy_j`` is it at the arm's supply voltage), what a simulated world's pack gives.
     """
 
     success: bool
@@ -155,6 +157,13 @@ class RightingResult:
     torque_limit_nm: float
     rolls: int
     com_shift_m: float
+    charge_as: float
+
+    @property
+    def mean_current_a(self) -> float:
+        """The righting servo's mean current over the righting (or the attempt), A; 0 when
+        it takes no time."""
+        return self.charge_as / self.duration_s if self.duration_s > 0.0 else 0.0
 
 
 @dataclass(frozen=True)

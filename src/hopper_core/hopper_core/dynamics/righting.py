@@ -100,6 +100,7 @@ class _Attempt:
     reason: str = ""
     time_s: float = 0.0
     energy_j: float = 0.0
+    charge_as: float = 0.0
     work_j: float = 0.0
     peak_nm: float = 0.0
     rolls: int = 0
@@ -187,6 +188,7 @@ def _roll(  # noqa: PLR0917
         current = arm.full_duty_current_a * min(1.0, arm.idle_share + duty)
         att.time_s += dt
         att.energy_j += arm.supply_v * current * dt
+        att.charge_as += current * dt
         att.work_j += torque * dbeta
         att.sweep_rad += dbeta
     return _rotate_about(s, V, d * alpha_end), alpha_end >= alpha_over
@@ -319,4 +321,5 @@ def self_right(
         torque_limit_nm=float(limit),
         rolls=best.rolls,
         com_shift_m=float(best.com_x - s0[0]) if best.success else 0.0,
+        charge_as=float(best.charge_as),
     )

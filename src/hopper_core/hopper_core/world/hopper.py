@@ -27,7 +27,12 @@ and obeys servo setpoints, so the onboard nodes run unchanged against it. Its ph
   With the landing model, only if the righting mechanics
   (:mod:`hopper_core.dynamics.righting`) say the servo can (within this table's torque
   limit), and not before the model's righting time from the start of the sweep; a righting
-  that cannot succeed leaves the robot down (the UPRIGHT input stays off). **Steering** turns
+  that cannot succeed leaves the robot down (the UPRIGHT input stays off). While it rights,
+  the righting servo draws the mechanics' current from the pack (their charge over their
+  time, :attr:`~hopper_core.dynamics.RightingResult.mean_current_a`), not its ordinary
+  speed-share; one asked for more torque than it gives is stalled and draws its full-duty
+  current while its arm is out; a failed righting within its torque (the arm's range ran
+  out) draws the attempt's current for the attempt's time, then holds. **Steering** turns
   the robot on its foot with the steering servo.
 * **Power**: the servos, the electronics and the board's heater draw current from a LiPo
   pack that the solar panel charges. The panel's power is the sun's at the site and time
@@ -331,6 +336,9 @@ class HopperWorld:
         #: or righted by the servo angle alone).
         self._down: RestState | None = None
         self._righting_since: float | None = None
+        #: The righting servo's current while the righting mechanics drive it (A; None: its
+        #: ordinary speed-share of the servo power model).
+        self._righting_draw_a: float | None = None
         self.tumbling = False
         self._battery_current = 0.0
         self._time_s = 0.0
@@ -612,6 +620,7 @@ class HopperWorld:
         if self._jump_timeline is not None:
             self._advance_jump()
         # Self-righting and steering.
+        self._righting_draw_a = None
         if not self.upright and not self.airborne and not self.tumbling:
             if self._down is None:  # no landing model's rest: the angle alone (the fast path)
                 if bank.position(self._righting) >= p.righting_angle_rad:
@@ -643,17 +652,24 @@ class HopperWorld:
             return
         if self._righting_since is None:
             self._righting_since = self._time_s
+        torque_on = self.servo_bank.torque_enabled(self._righting)
         can = (
             plan is not None
             and plan.success
             and plan.peak_torque_nm <= self._righting_limit_nm
-            and self.servo_bank.torque_enabled(self._righting)
+            and torque_on
         )
+        elapsed = self._time_s - self._righting_since
+        if plan is not None and torque_on:
+            if plan.peak_torque_nm > self._righting_limit_nm:
+                self._righting_draw_a = self.params.servo_current_a  # stalled against the roll
+            elif elapsed < plan.duration_s:
+                self._righting_draw_a = plan.mean_current_a
         if (
             can
             and plan is not None
             and arm_rad >= self.params.righting_angle_rad
-            and self._time_s - self._righting_since >= plan.duration_s
+            and elapsed >= plan.duration_s
         ):
             self.upright = True
             # The rolls move the COM along the heading.
@@ -796,6 +812,9 @@ class HopperWorld:
             electronics = load = p.electronics_current_a
             for sid in self._servo_ids:
                 if bank.torque_enabled(sid):
+                    if sid == self._righting and self._righting_draw_a is not None:
+                        load += self._righting_draw_a  # the righting mechanics' current
+                        continue
                     duty = abs(bank.velocity(sid)) / NO_LOAD_SPEED_RAD_S
                     if sid == self._screw and self.pawl_engaged and self.nut > duty:
                         duty = self.nut
