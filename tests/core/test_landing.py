@@ -26,6 +26,7 @@ from hopper_core.dynamics.landing import (
     simulate_landing,
 )
 from hopper_core.dynamics.model import ContactMode
+from hopper_core.dynamics.newmark import IntegratorOptions
 from hopper_core.errors import ConfigError
 from hopper_core.params.design import load_design
 
@@ -271,6 +272,31 @@ def test_the_tumble_converges_in_its_step() -> None:
     assert len(poses) == 1
     d = np.abs(np.diff(xs))
     assert d[-1] < 5e-4 and d[-1] < d[0]
+
+
+def test_the_rest_converges_in_every_step_of_the_chain() -> None:
+    """Takeoff (with its toe pivot), flexible flight and tumble: halving the takeoff's step and
+    the landing's two steps moves the rest point by under a millimetre, in the same pose and
+    first touching with the same body, at part and full charge."""
+    for c in (0.3, 0.6, 1.0):
+        ends = []
+        for takeoff_step in (2.5e-4, 1.25e-4):
+            r = simulate_hop(
+                params(), c, G, MU_S, MU_D, IntegratorOptions(step_s=takeoff_step), to_rest=False
+            )
+            for scale in (1.0, 0.5):
+                opts = LandingOptions(
+                    flight_step_s=scale * LandingOptions().flight_step_s,
+                    contact_step_s=scale * LandingOptions().contact_step_s,
+                    righting=False,
+                )
+                rest = simulate_landing(params(), r, opts).rest
+                assert rest.at_rest
+                ends.append((rest.pose, rest.touchdown_body, rest.rest_x_m, rest.touchdown_x_m))
+        assert len({(pose, body) for pose, body, _, _ in ends}) == 1, (c, ends)
+        for k in (2, 3):
+            spread = max(e[k] for e in ends) - min(e[k] for e in ends)
+            assert spread < 1e-3, (c, k, ends)
 
 
 def test_rest_pose_classification() -> None:

@@ -196,16 +196,17 @@ def test_the_stance_creates_no_energy_and_its_losses_are_its_friction() -> None:
 
 
 def test_the_toe_stance_converges_in_its_step() -> None:
-    offs, rests = [], []
+    offs, rests, poses = [], [], set()
     for h in (4e-4, 2e-4, 1e-4):
         run = landing(0.3, flight_step_s=h)
         st = run.stances[0]
         offs.append(np.concatenate([[st.t], st.q]))
         rests.append(run.rest.rest_x_m)
+        poses.add(run.rest.pose)
     d1 = np.max(np.abs(offs[0] - offs[1]))
     d2 = np.max(np.abs(offs[1] - offs[2]))
     assert d2 < 1e-6 and d2 < d1
-    assert abs(rests[1] - rests[2]) < 2e-3 and len({landing(0.3).rest.pose}) == 1
+    assert abs(rests[1] - rests[2]) < 2e-3 and len(poses) == 1  # the same pose at every step
 
 
 def test_with_the_toe_stance_no_low_hop_ends_behind_its_release() -> None:
