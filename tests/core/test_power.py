@@ -245,6 +245,14 @@ def test_solar_time_step_out_of_range_is_not_integrated(dt: float) -> None:
     assert s.power_w == pytest.approx(0.8)  # the sample itself was fine
 
 
+def test_the_solar_gap_bound_is_the_batterys_declaration() -> None:
+    """Both estimators take the same board samples: one default, unit, range and text."""
+    solar = {f.name: f for f in dataclasses.fields(SolarParams)}["max_dt_s"]
+    battery = {f.name: f for f in dataclasses.fields(BatteryParams)}["max_dt_s"]
+    assert solar.default == battery.default == SolarParams().max_dt_s
+    assert dict(solar.metadata) == dict(battery.metadata)
+
+
 # ----- the estimator the power monitor runs ---------------------------------------------------
 
 

@@ -61,6 +61,14 @@ def param(
     return field(default=default, metadata={_KEY: info})
 
 
+def field_like(cls: type[Any], name: str) -> Any:
+    """A dataclass field with the default and parameter metadata of ``cls``'s field ``name``:
+    one declaration, taken into another config (the world's ``site_*``, the solar tracker's
+    ``max_dt_s``)."""
+    f = {x.name: x for x in dataclasses.fields(cls)}[name]
+    return dataclasses.field(default=f.default, metadata=f.metadata)
+
+
 @dataclass(frozen=True, slots=True)
 class ParamField:
     name: str

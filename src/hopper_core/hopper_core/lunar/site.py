@@ -12,13 +12,11 @@ the east and climbing (2.0 W on the upright panel, 3.2 W at noon). A lunar site 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any
 
-from hopper_core.config import check, param
+from hopper_core.config import check, field_like, param
 from hopper_core.errors import ConfigError
 from hopper_core.lunar.sun import Body, Site, j2000_seconds
 
@@ -75,10 +73,3 @@ class SiteParams:
         if not math.isfinite(clock_s):
             raise ConfigError(f"clock time must be finite, got {clock_s}")
         return self.epoch_s + clock_s
-
-
-def field_like(cls: type[Any], name: str) -> Any:
-    """A dataclass field with the default and parameter metadata of ``cls``'s field ``name``:
-    one declaration, taken flat into another config (the world's ``site_*``)."""
-    f = {x.name: x for x in dataclasses.fields(cls)}[name]
-    return dataclasses.field(default=f.default, metadata=f.metadata)

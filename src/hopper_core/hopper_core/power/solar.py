@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from hopper_core.config import check, param
+from hopper_core.config import check, field_like, param
 from hopper_core.errors import ConfigError
+from hopper_core.power.battery import BatteryParams
 from hopper_core.robot.board import CHANNEL_BY_NAME, channel_range
 
 #: The solar constant: irradiance above the atmosphere, W/m^2. No panel on Earth sees more.
@@ -30,14 +31,8 @@ class SolarParams:
     # Headroom over the panel's rated peak before a power is called impossible (cold cells and
     # edge-of-cloud enhancement exceed the rating briefly).
     power_margin: float = 1.5
-    max_dt_s: float = param(
-        5.0,
-        "s",
-        "a longer gap between samples is not integrated; the simulator's leap (lunar profile) "
-        "sends one sample per leap step, and a constant-current step integrates exactly",
-        0.01,
-        86400.0,
-    )
+    # The battery's bound: both estimators take the same samples, one gap rule for both.
+    max_dt_s: float = field_like(BatteryParams, "max_dt_s")
 
     def __post_init__(self) -> None:
         check(self)
