@@ -20,30 +20,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hopper_core.lunar.lunation import Lunation, judge
+from hopper_core.lunar.lunation import Lunation, judge, read_world_log
 from hopper_core.lunar.site import SiteParams
 from hopper_core.power.solar import SolarParams
 
 DAY = 86400.0
 #: The decisions' rows on the plot, bottom to top.
 DECISIONS = ("refused", "HIBERNATE", "WAIT", "HOP")
-
-
-def read_world(path: Path) -> tuple[dict[str, Any], list[dict[str, float]], list[float]]:
-    """The world's parameters, its ledger rows and its jumps' release times from a world log."""
-    world: dict[str, Any] = {}
-    rows: list[dict[str, float]] = []
-    jumps: list[float] = []
-    with path.open(encoding="utf-8") as f:
-        for line in f:
-            row = json.loads(line)
-            if "world" in row:
-                world = row["world"]
-            elif "jump" in row:
-                jumps.append(float(row["t_s"]))
-            else:
-                rows.append(row)
-    return world, rows, jumps
 
 
 def site_of(world: dict[str, Any]) -> SiteParams:
@@ -154,7 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-plot", action="store_true")
     ap.add_argument("--min-days", type=float, default=0.0, help="the run must cover this much")
     args = ap.parse_args(argv)
-    world, rows, jumps = read_world(args.dir / "world.jsonl")
+    log = read_world_log(args.dir / "world.jsonl")
+    world, rows, jumps = log.world, log.rows, log.jumps
     site = site_of(world)
     lunation = judge(rows, jumps, site)
     for line in lunation.lines():

@@ -11,14 +11,13 @@ resume by light. Nothing here is timed: the run is bounded by its own sim durati
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from hopper_core.lunar.lunation import judge
+from hopper_core.lunar.lunation import judge, read_world_log
 from hopper_core.lunar.site import SiteParams
 
 #: Outside make test (scripts/test.sh deselects it) until it passes reliably: in this
@@ -47,19 +46,10 @@ def test_a_lunar_night_stops_the_hops_and_the_light_resumes_them(tmp_path: Path)
     text = out.stdout + out.stderr
     assert out.returncode == 0, text[-6000:]
     assert "mission over at" in text, text[-4000:]
-    world: dict[str, object] = {}
-    rows, jumps = [], []
-    for line in log.read_text(encoding="utf-8").splitlines():
-        row = json.loads(line)
-        if "world" in row:
-            world = row["world"]
-        elif "jump" in row:
-            jumps.append(float(row["t_s"]))
-        else:
-            rows.append(row)
-    assert world["site_epoch_utc"] == EPOCH and world["site_body"] == "moon"
+    logged = read_world_log(log)
+    assert logged.world["site_epoch_utc"] == EPOCH and logged.world["site_body"] == "moon"
     site = SiteParams(body="moon", epoch_utc=EPOCH)
-    lunation = judge(rows, jumps, site)
+    lunation = judge(logged.rows, logged.jumps, site)
     summary = "\n".join(lunation.lines())
     assert lunation.duration_s >= END_S - 3600.0, summary
     assert lunation.ledger_error <= 0.01, summary
@@ -68,7 +58,7 @@ def test_a_lunar_night_stops_the_hops_and_the_light_resumes_them(tmp_path: Path)
     assert not lunation.hops_in_dark, summary
     night = lunation.nights[0]
     assert night.end_s < lunation.duration_s, summary
-    assert any(j < night.start_s for j in jumps), summary  # the evening's hops
+    assert any(j < night.start_s for j in logged.jumps), summary  # the evening's hops
     # And resume by light.
     assert lunation.resumed_by_light, summary
     assert lunation.first_hop_after_night_s > night.end_s, summary

@@ -7,14 +7,18 @@ simulator's jumps (their release times). :func:`judge` closes the ledger
 spent by the electronics and the servos or by the heater, or could not be taken) and finds the
 site's nights (the sun below the horizon, from :func:`~hopper_core.lunar.sun.sun_track`): a hop
 in the dark is a fault, and after a night the robot should hop again by light. Pure: rows and
-times in, a :class:`Lunation` out.
+times in, a :class:`Lunation` out; :func:`read_world_log` takes them from the simulator's world
+log (``sim_node.world_log``), for the report script and the lunar system test alike.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -98,6 +102,34 @@ class Lunation:
         return out
 
 
+@dataclass(frozen=True)
+class WorldLog:
+    """A world log's contents: the world's parameters (its first row), its ledger rows in time
+    order and its jumps' release times (sim s)."""
+
+    world: dict[str, Any]
+    rows: list[dict[str, float]]
+    jumps: list[float]
+
+
+def read_world_log(path: str | Path) -> WorldLog:
+    """Read a world log (JSON lines): a ``{"world": {...}}`` row, ``{"jump": n, "t_s": t}``
+    rows, and the ledger rows (every other row)."""
+    world: dict[str, Any] = {}
+    rows: list[dict[str, float]] = []
+    jumps: list[float] = []
+    with Path(path).open(encoding="utf-8") as f:
+        for line in f:
+            row = json.loads(line)
+            if "world" in row:
+                world = row["world"]
+            elif "jump" in row:
+                jumps.append(float(row["t_s"]))
+            else:
+                rows.append(row)
+    return WorldLog(world, rows, jumps)
+
+
 def nights(site: SiteParams, t_s: Sequence[float] | np.ndarray) -> tuple[Night, ...]:
     """The spans of ``t_s`` (sim s, increasing) with the sun below the site's horizon."""
     t = np.asarray(t_s, dtype=float)
@@ -163,4 +195,4 @@ def judge(
     )
 
 
-__all__ = ["LEDGER_TERMS", "Lunation", "Night", "judge", "nights"]
+__all__ = ["LEDGER_TERMS", "Lunation", "Night", "WorldLog", "judge", "nights", "read_world_log"]
