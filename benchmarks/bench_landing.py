@@ -14,7 +14,12 @@ Prints best and median wall time of repeated runs (the machine is shared) of:
 - planning by the rest point (:mod:`hopper_core.dynamics.rest_plan`): building the table over
   the planner's charges once (cold, in this process), and one plan with the table built;
 - the first call in a fresh interpreter (numba cache warm: load; the cold compile is printed
-  when ``--cold`` is given, with an empty cache directory).
+  when ``--cold`` is given, with an empty cache directory);
+- the onboard prediction as the cycle makes it (:class:`~hopper_core.dynamics.worker.
+  PredictionWorker`): the child started when the hop begins, the retract and the charge
+  (their time in the simulated world with the packaged servo table, slept in wall time),
+  the prediction asked once the spring is locked: how long the release waits for it; and the
+  same asked at once (a child that has not finished loading: the cold path).
 
 at charges 0.3, 0.6 and 1.0 (Earth, the default friction pair).
 
@@ -37,7 +42,10 @@ from hopper_core.dynamics.contact_model import tumble
 from hopper_core.dynamics.landing import LandingOptions, simulate_landing
 from hopper_core.dynamics.rest_plan import clear_rest_tables, plan_rest_point, rest_table
 from hopper_core.dynamics.righting import self_right
+from hopper_core.dynamics.worker import PredictionWorker
 from hopper_core.params import HopperParams, load_params
+from hopper_core.robot import MODE_WHEEL, NO_LOAD_SPEED_RAD_S, ServoSetpoint, load_servo_table
+from hopper_core.world import HopperWorld, StandInServos, WorldParams
 
 REPEATS = 9
 CHARGES = (0.3, 0.6, 1.0)
@@ -67,6 +75,49 @@ def main() -> None:
     for c in CHARGES:
         bench_charge(p, c)
     bench_plan(p)
+    for c in CHARGES:
+        bench_prediction(p, c)
+
+
+def retract_and_charge_s(charge: float, dt_s: float = 0.01) -> tuple[float, float]:
+    """(retract s, charge s) of the simulated world with the packaged servo table: the screw
+    at full speed back until the pawl engages, then forward to ``charge``."""
+    table = load_servo_table()
+    world = HopperWorld(table, StandInServos(table), params=WorldParams())
+    screw = ServoSetpoint(id=1, mode=MODE_WHEEL, goal=-NO_LOAD_SPEED_RAD_S)
+    world.servo_bank.command(screw)
+    while not world.pawl_engaged:
+        world.step(dt_s)
+    retract = world.time_s
+    world.servo_bank.command(ServoSetpoint(id=1, mode=MODE_WHEEL, goal=NO_LOAD_SPEED_RAD_S))
+    while world.nut < charge:
+        world.step(dt_s)
+    return retract, world.time_s - retract
+
+
+def bench_prediction(p: HopperParams, c: float) -> None:
+    """The cycle's prediction: the child warmed at the hop's start, asked once locked."""
+    g, mu_s, mu_d = EARTH_GRAVITY_MPS2, DEFAULT_MU_S, DEFAULT_MU_D
+    retract, charge = retract_and_charge_s(c)
+    worker = PredictionWorker()
+    worker.warm()
+    time.sleep(retract + charge)  # the child loads the kernel while the spring charges
+    t0 = time.perf_counter()
+    result = worker.submit(p, c, g, mu_s, mu_d).result()
+    waited = time.perf_counter() - t0
+    worker.stop()
+    t0 = time.perf_counter()
+    worker.warm()
+    worker.submit(p, c, g, mu_s, mu_d).result()
+    cold = time.perf_counter() - t0
+    worker.stop()
+    assert result.rest is not None
+    print(
+        f"prediction at charge {c:.1f}: retract {retract:.1f} s + charge {charge:.1f} s "
+        f"(simulated world); asked when locked, the release waits {waited * 1e3:.0f} ms "
+        f"(rest {result.rest.rest_x_m:.3f} m {result.rest.pose.value}); asked at once in a "
+        f"new child {cold:.2f} s"
+    )
 
 
 def bench_plan(p: HopperParams) -> None:

@@ -9,7 +9,7 @@ import sys
 import textwrap
 import time
 
-from hopper_core.dynamics.worker import PredictionWorker
+from hopper_core.dynamics.worker import PredictionWorker, compiled_signatures
 from hopper_core.params import load_params
 
 # A parent that starts a model child, says the child's pid, then is killed with SIGKILL.
@@ -43,6 +43,24 @@ def test_a_prediction_runs_in_a_child_that_is_let_go_afterwards() -> None:
     assert worker.alive and worker.started == 1
     worker.stop()
     assert not worker.alive
+
+
+def test_the_warm_child_has_loaded_everything_a_prediction_calls() -> None:
+    """Warmed while the spring charges, the child loads no compiled function when the
+    prediction comes (numba loads each from its cache at its first call: with the import alone
+    the release waited about 1 s for that), whichever charge and gravity it is asked."""
+    worker = PredictionWorker()
+    worker.warm()
+    pool = worker._pool
+    assert pool is not None
+    try:
+        before = pool.submit(compiled_signatures).result(timeout=600)
+        assert before, "the warm-up loaded no compiled function"
+        for charge, gravity in ((0.3, 9.81), (0.88, 9.81), (1.0, 9.81), (0.5, 1.62)):
+            worker.submit(load_params(), charge, gravity, 1.1, 0.7).result(timeout=600)
+            assert pool.submit(compiled_signatures).result(timeout=600) == before, charge
+    finally:
+        worker.stop()
 
 
 def test_stop_with_kill_kills_a_child_that_does_not_answer() -> None:

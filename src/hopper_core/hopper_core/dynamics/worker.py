@@ -5,13 +5,19 @@ kernel (numba, LLVM) costs about 60 MB and 2 s of import: kept in the onboard pr
 be paid for all day for one prediction per hop. :class:`PredictionWorker` starts a child when a
 hop begins (it imports and warms the kernel from the on-disk cache while the spring charges),
 runs the one prediction, and is stopped when the result is in. Measured cost per prediction:
-see ``benchmarks/bench_footprint.py``.
+see ``benchmarks/bench_footprint.py``; how long the release waits for it,
+``benchmarks/bench_landing.py`` (docs/dynamics.md).
+
+The warm-up is one hop of the packaged parameter file (:data:`WARM_CHARGE`), not the import
+alone: numba loads each compiled function from its cache at its first call, so an import-only
+child still spent about 1 s of the prediction, after the spring was locked, loading them.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import sys
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -21,6 +27,10 @@ from hopper_core.params import HopperParams
 
 #: How often a model child looks whether its parent is still there, s.
 ORPHAN_CHECK_S = 0.5
+#: The warm-up hop's charge: a part charge, so its takeoff pivots on the toe and its landing
+#: runs the flexible flight, the tumble and a righting (every compiled function a prediction
+#: calls; ``compiled_signatures`` says which are loaded).
+WARM_CHARGE = 0.5
 
 
 def _exit_when_orphaned(parent_pid: int) -> None:
@@ -58,8 +68,31 @@ def child_pool(warm: Callable[[], None] | None = None) -> ProcessPoolExecutor:
 
 
 def _warm() -> None:
-    """In the child: load the kernel now, so the prediction itself is quick."""
-    import hopper_core.dynamics.hop  # noqa: F401, PLC0415 - the child's whole point
+    """In the child: load the kernel and every compiled function now (one hop of the
+    packaged file on Earth), so the prediction itself is quick."""
+    from hopper_core.bodies import (  # noqa: PLC0415 - child only
+        DEFAULT_MU_D,
+        DEFAULT_MU_S,
+        EARTH_GRAVITY_MPS2,
+    )
+    from hopper_core.dynamics.hop import simulate_hop  # noqa: PLC0415 - the child's whole point
+    from hopper_core.params import load_params  # noqa: PLC0415
+
+    simulate_hop(load_params(), WARM_CHARGE, EARTH_GRAVITY_MPS2, DEFAULT_MU_S, DEFAULT_MU_D)
+
+
+def compiled_signatures() -> tuple[tuple[str, str, str], ...]:
+    """(module, function, signature) of every compiled (numba) function of ``hopper_core``
+    loaded in this process: what a prediction would have to load first. A diagnostic, run in
+    the child."""
+    out: list[tuple[str, str, str]] = []
+    for name, module in sorted(sys.modules.items()):
+        if not name.startswith("hopper_core."):
+            continue
+        for attr, obj in sorted(vars(module).items()):
+            if hasattr(obj, "py_func") and hasattr(obj, "signatures"):
+                out.extend((name, attr, str(sig)) for sig in obj.signatures)
+    return tuple(sorted(out))
 
 
 def predict(
