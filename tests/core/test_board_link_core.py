@@ -497,7 +497,7 @@ def test_a_lost_hibernate_ack_is_retried_with_the_same_seq_and_the_cut_does_not_
         rig.link.hibernate(settings)
         assert dropped and rig.link.counters.retries >= 1
         assert rig.link.cut_due == pytest.approx(asked + settings.shutdown_s)
-        cut_at = rig.board._cut_at
+        cut_at = rig.board.hibernation.cut_at_s
         assert cut_at - asked < settings.shutdown_s + 0.01  # from the first receipt
         rig.run(settings.shutdown_s + rig.link.settings.link_timeout_s + 0.2)
         assert rig.link.state is LinkState.HIBERNATING and rig.link.counters.timeouts == 0

@@ -9,7 +9,14 @@ import random
 import pytest
 from _world_helpers import table
 
-from hopper_core.devices.board import BoardEmulator
+from hopper_core.devices.board import (
+    BoardEmulator,
+    HibernateRule,
+    Hibernation,
+    HibState,
+    WakeCause,
+    hibernate_status,
+)
 from hopper_core.devices.servo_bus import ServoBusEmulator
 from hopper_core.drivers.board_link import BoardRefusedError
 from hopper_core.protocol.hopperlink import AckStatus
@@ -19,6 +26,7 @@ from hopper_core.world.hibernation import BoardSleep, SleepState, follow_outputs
 
 LIGHT, DARK, DIM = 8.4, 0.0, 6.5  # V: the panel lit, dark, and between the two levels
 FREE = int(DigitalInput.FOOT_CONTACT | DigitalInput.UPRIGHT)
+HELD = int(DigitalInput.PAWL_ENGAGED | DigitalInput.UPRIGHT)
 
 
 def asleep(settings: WakeSettings | None = None) -> BoardSleep:
@@ -94,3 +102,42 @@ def test_the_wire_face_obeys_the_boards_cut_and_heater() -> None:
     # None hands the heater back to the world's own thermostat (the board's thresholds).
     world.set_heater(None)
     assert not world.heater_on
+
+
+def test_both_faces_judge_one_set_of_rules() -> None:
+    """The topic face's BoardSleep and the wire emulator share Hibernation and
+    hibernate_status (the board's rules), each in its own units: volts there, counts here."""
+    sleep = asleep(WakeSettings(shutdown_s=20.0, dwell_s=300.0, wake_after_s=5000.0))
+    assert type(sleep.rules) is Hibernation
+    board = BoardEmulator(random.Random(0))
+    assert type(board.hibernation) is Hibernation
+    counts = Hibernation()
+    counts.acknowledge(HibernateRule(True, 700, 100, 300.0, 5000.0, 20.0), 100.0)
+    assert counts.step(120.0, 1000) is HibState.ASLEEP
+    # The same light, in volts for the one and counts for the other: the same changes.
+    for t, volts, raw in [(1000.0, DARK, 0), (3000.0, LIGHT, 900), (3200.0, DIM, 650)]:
+        assert sleep.update(t, volts) is None and counts.step(t, raw) is None
+        assert sleep.next_event_s() == counts.next_event_s()
+    assert counts.next_event_s() == 3300.0  # the dwell from the dawn, before the timer
+    event = sleep.update(3300.0, LIGHT)
+    assert event is not None and counts.step(3300.0, 900) is HibState.AWAKE
+    assert sleep.wake_cause == "light" and counts.wake_cause is WakeCause.LIGHT
+
+
+@pytest.mark.parametrize(
+    ("rule", "inputs", "status"),
+    [
+        (HibernateRule(True, 7.0, 1.0, 0.5, 0.0, 20.0), HELD, AckStatus.BAD_VALUE),  # dwell
+        (HibernateRule(True, 7.0, 8.0, 300.0, 0.0, 20.0), FREE, AckStatus.BAD_VALUE),  # crossed
+        (HibernateRule(False, 7.0, 1.0, 300.0, 0.0, 20.0), FREE, AckStatus.BAD_VALUE),  # no wake
+        (HibernateRule(False, 7.0, 1.0, 300.0, 1.0, 60.5), FREE, AckStatus.BAD_VALUE),  # grace
+        (HibernateRule(False, 7.0, 1.0, 0.0, 1.0, 60.0), HELD, AckStatus.UNSAFE),
+        (HibernateRule(True, 7.0, 1.0, 1.0, 0.0, 0.0), FREE, AckStatus.OK),
+    ],
+)
+def test_the_boards_answer_to_a_hibernate(
+    rule: HibernateRule, inputs: int, status: AckStatus
+) -> None:
+    """A value the board cannot use is BAD_VALUE before a held spring is UNSAFE."""
+    assert hibernate_status(rule, inputs) is status
+    assert hibernate_status(rule, inputs, level_range=(1, 1023)) is status

@@ -9,6 +9,7 @@ bus behind the tunnel. Served on a pseudo-terminal by :mod:`hopper_core.devices.
 from __future__ import annotations
 
 import enum
+import math
 import random
 from dataclasses import dataclass
 
@@ -62,6 +63,125 @@ class WakeCause(enum.IntEnum):
     HELLO = 3
 
 
+@dataclass(frozen=True, slots=True)
+class HibernateRule:
+    """A HIBERNATE as the board's rules judge it, in the units of the face that asked: light
+    levels in the wake channel's counts (this emulator) or volts (the simulator's topic face,
+    :class:`~hopper_core.world.hibernation.BoardSleep`), times in s."""
+
+    by_light: bool
+    wake_level: float  # asleep, light above this for dwell_s, once dark was seen, wakes
+    hysteresis: float  # dark: below wake_level - hysteresis (a dip that far restarts the dwell)
+    dwell_s: float
+    wake_after_s: float  # after the cut; 0: no timed wake
+    cut_after_s: float  # from the acknowledgement to the cut (the companion's shutdown grace)
+
+
+def hibernate_status(
+    rule: HibernateRule, digital_inputs: int, level_range: tuple[float, float] = (0.0, math.inf)
+) -> AckStatus:
+    """The board's answer to a HIBERNATE (fw/main.c): BAD_VALUE for a wake it cannot do (light
+    levels outside ``level_range`` or crossed, a dwell under the minimum, no wake at all) or a
+    grace over the longest, UNSAFE while the spring is held, else OK."""
+    if rule.by_light:
+        low, high = level_range
+        if not (
+            low <= rule.wake_level <= high
+            and 0 <= rule.hysteresis <= rule.wake_level
+            and rule.dwell_s >= HIBERNATE_MIN_DWELL_S
+        ):
+            return AckStatus.BAD_VALUE
+    elif not rule.wake_after_s > 0.0:
+        return AckStatus.BAD_VALUE
+    if rule.cut_after_s > HIBERNATE_MAX_CUT_AFTER_S:
+        return AckStatus.BAD_VALUE
+    if not spring_safe(digital_inputs):
+        return AckStatus.UNSAFE
+    return AckStatus.OK
+
+
+class Hibernation:
+    """The board's hibernation rules (fw/main.c's control()), judged by both faces of the
+    board: this emulator on the wire and the simulator's stand-in firmware on topics.
+
+    An acknowledged request starts the grace; ``cut_after_s`` later the cut (ASLEEP). Asleep,
+    the board wakes by its timer (``wake_after_s`` after the cut), or by light: dark seen
+    since the cut (dusk is not dawn), then light above the wake level held for the dwell. Time
+    is passed in; :meth:`step` judges the rules at one instant with the light at that instant.
+    """
+
+    def __init__(self) -> None:
+        self.state = HibState.AWAKE
+        self.rule: HibernateRule | None = None
+        self.cut_at_s = math.inf  # GRACE: when the cut comes
+        self.asleep_at_s = math.nan
+        self.armed = False  # dark seen since the cut
+        self.lit_since_s: float | None = None  # the dwell's start (above the wake level)
+        self.hibernations = 0
+        self.wakes = 0
+        self.wake_cause = WakeCause.NONE
+
+    def acknowledge(self, rule: HibernateRule, t: float) -> None:
+        """A HIBERNATE acknowledged at ``t``: the grace until the cut."""
+        self.rule = rule
+        self.cut_at_s = t + rule.cut_after_s
+        self.state = HibState.GRACE
+
+    def step(self, t: float, light: float) -> HibState | None:
+        """Judge the rules at ``t`` with ``light`` on the wake channel; the state entered
+        (ASLEEP: the cut; AWAKE: a wake, its cause in :attr:`wake_cause`), or None."""
+        r = self.rule
+        if self.state is HibState.GRACE and t >= self.cut_at_s - 1e-9:
+            self.state = HibState.ASLEEP
+            self.hibernations += 1
+            self.asleep_at_s = t
+            self.armed, self.lit_since_s = False, None
+            return HibState.ASLEEP
+        if self.state is not HibState.ASLEEP or r is None:
+            return None
+        if r.wake_after_s > 0.0 and t >= self.asleep_at_s + r.wake_after_s - 1e-9:
+            return self.wake(WakeCause.TIMER)
+        if not r.by_light:
+            return None
+        if light < r.wake_level - r.hysteresis:
+            self.armed, self.lit_since_s = True, None
+        elif self.armed and self.lit_since_s is None and light > r.wake_level:
+            self.lit_since_s = t
+        if self.lit_since_s is not None and t >= self.lit_since_s + r.dwell_s - 1e-9:
+            return self.wake(WakeCause.LIGHT)
+        return None
+
+    def next_event_s(self) -> float:
+        """The next instant the state may change by itself: the cut, the timed wake, or the end
+        of a running dwell; inf when only a change of light can wake it."""
+        r = self.rule
+        if self.state is HibState.GRACE:
+            return self.cut_at_s
+        if self.state is not HibState.ASLEEP or r is None:
+            return math.inf
+        due = math.inf
+        if r.wake_after_s > 0.0:
+            due = self.asleep_at_s + r.wake_after_s
+        if self.lit_since_s is not None:
+            due = min(due, self.lit_since_s + r.dwell_s)
+        return due
+
+    def wake_by_hello(self) -> HibState | None:
+        """A companion that talks is powered: asleep, the board wakes."""
+        if self.state is not HibState.ASLEEP:
+            return None
+        return self.wake(WakeCause.HELLO)
+
+    def wake(self, cause: WakeCause) -> HibState:
+        self.state = HibState.AWAKE
+        self.rule = None
+        self.cut_at_s = math.inf
+        self.lit_since_s = None
+        self.wakes += 1
+        self.wake_cause = cause
+        return HibState.AWAKE
+
+
 @dataclass
 class BoardFaults(LineFaults):
     """Faults injected on the emulated board: its link's byte faults, and a hung firmware."""
@@ -105,14 +225,9 @@ class BoardEmulator:
         self._last_cmd_ack = b""
         self.host_frames = 0
         self.commands_executed = 0
-        self.hib_state = HibState.AWAKE
-        self.wake_cause = WakeCause.NONE
-        self.hibernations = 0
-        self.wakes = 0
-        self._hib: hl.Hibernate | None = None
+        #: HIBERNATE and the wake: the board's rules, in the wake channel's counts.
+        self.hibernation = Hibernation()
         self._hib_seq = -1
-        self._cut_at = self._asleep_at = self._lit_since = 0.0
-        self._armed = self._lit = False
         self._next_control = start_time
 
     # ----- in-process API -------------------------------------------------------------------
@@ -129,6 +244,24 @@ class BoardEmulator:
     def link_up(self) -> bool:
         return self._link_up
 
+    @property
+    def hib_state(self) -> HibState:
+        return self.hibernation.state
+
+    @property
+    def wake_cause(self) -> WakeCause:
+        """Why the board last woke."""
+        return self.hibernation.wake_cause
+
+    @property
+    def hibernations(self) -> int:
+        """Power cuts done."""
+        return self.hibernation.hibernations
+
+    @property
+    def wakes(self) -> int:
+        return self.hibernation.wakes
+
     def reset(self, t: float, power_on: bool = True) -> None:
         """Board reset: outputs off, handshake needed again. A reset that keeps the RAM
         (``power_on=False``: watchdog, brown-out) resumes a hibernation asleep, its dwell
@@ -137,14 +270,15 @@ class BoardEmulator:
         self._link_up = False
         self._last_cmd_seq = None
         self._next_control = t
-        if power_on or self.hib_state is HibState.AWAKE:
+        hib = self.hibernation
+        if power_on or hib.state is HibState.AWAKE:
             self.outputs = 0
-            self.hib_state = HibState.AWAKE
+            hib.state = HibState.AWAKE
             return
-        if self.hib_state is HibState.GRACE:
-            self._asleep_at = t
-        self.hib_state = HibState.ASLEEP
-        self._lit = False
+        if hib.state is HibState.GRACE:
+            hib.asleep_at_s = t
+        hib.state = HibState.ASLEEP
+        hib.lit_since_s = None
         self.outputs = DO_POWER_CUT
 
     def uptime_ms(self, t: float) -> int:
@@ -193,57 +327,31 @@ class BoardEmulator:
             self.outputs |= DO_HEATER
         elif temp > HEATER_OFF_ABOVE_RAW:
             self.outputs &= ~DO_HEATER
-        h = self._hib
-        if self.hib_state is HibState.GRACE and t >= self._cut_at - 1e-9:
-            self._link_up = False
-            self.hib_state = HibState.ASLEEP
-            self.hibernations += 1
-            self._asleep_at = t
-            self._armed = self._lit = False
-            self.outputs = DO_POWER_CUT | (self.outputs & DO_HEATER)
-            return
-        if self.hib_state is not HibState.ASLEEP or h is None:
-            return
-        if h.wake_after_ms and t - self._asleep_at >= h.wake_after_ms / 1000.0 - 1e-9:
-            self._wake(WakeCause.TIMER)
-            return
-        if h.wake_raw == hl.LIGHT_WAKE_OFF:
-            return
         light = self.adc_raw[channel_index(self.channels, WAKE_CHANNEL)]
-        if light < h.wake_raw - h.hysteresis_raw:
-            self._armed, self._lit = True, False
-        elif self._armed and not self._lit and light > h.wake_raw:
-            self._lit, self._lit_since = True, t
-        if self._lit and t - self._lit_since >= h.dwell_ms / 1000.0 - 1e-9:
-            self._wake(WakeCause.LIGHT)
-
-    def _wake(self, cause: WakeCause) -> None:
-        self.hib_state = HibState.AWAKE
-        self.wake_cause = cause
-        self.wakes += 1
-        self.outputs &= ~DO_POWER_CUT
+        entered = self.hibernation.step(t, light)
+        if entered is HibState.ASLEEP:
+            self._link_up = False
+            self.outputs = DO_POWER_CUT | (self.outputs & DO_HEATER)
+        elif entered is HibState.AWAKE:
+            self.outputs &= ~DO_POWER_CUT
 
     def _hibernate(self, f: hl.Frame, t: float) -> int:
         if self.hib_state is HibState.GRACE and f.seq == self._hib_seq:
             return AckStatus.OK  # a repeat (the ACK was lost): the cut does not move
         h = hl.parse_hibernate(f.payload)
-        if h.wake_raw == hl.LIGHT_WAKE_OFF:
-            if not h.wake_after_ms:
-                return AckStatus.BAD_VALUE
-        elif not (
-            1 <= h.wake_raw <= 1023
-            and h.hysteresis_raw <= h.wake_raw
-            and h.dwell_ms >= round(HIBERNATE_MIN_DWELL_S * 1000)
-        ):
-            return AckStatus.BAD_VALUE
-        if h.cut_after_ms > round(HIBERNATE_MAX_CUT_AFTER_S * 1000):
-            return AckStatus.BAD_VALUE
-        if not spring_safe(self.digital_inputs):
-            return AckStatus.UNSAFE
-        self._hib, self._hib_seq = h, f.seq
-        self._cut_at = t + h.cut_after_ms / 1000.0
-        self.hib_state = HibState.GRACE
-        return AckStatus.OK
+        rule = HibernateRule(
+            by_light=h.wake_raw != hl.LIGHT_WAKE_OFF,
+            wake_level=h.wake_raw,
+            hysteresis=h.hysteresis_raw,
+            dwell_s=h.dwell_ms / 1000.0,
+            wake_after_s=h.wake_after_ms / 1000.0,
+            cut_after_s=h.cut_after_ms / 1000.0,
+        )
+        status = hibernate_status(rule, self.digital_inputs, level_range=(1, 1023))
+        if status is AckStatus.OK:
+            self._hib_seq = f.seq
+            self.hibernation.acknowledge(rule, t)
+        return status
 
     def _report(self, t: float) -> hl.SensorReport:
         return hl.SensorReport(
@@ -274,8 +382,8 @@ class BoardEmulator:
                     return self._ack(f.seq, AckStatus.VERSION, bytes((hl.PROTOCOL_VERSION,)), t)
                 self._version = hl.PROTOCOL_VERSION
                 self._last_cmd_seq = None  # a new session numbers its commands afresh
-                if self.hib_state is HibState.ASLEEP:
-                    self._wake(WakeCause.HELLO)  # a companion that talks is powered
+                if self.hibernation.wake_by_hello() is HibState.AWAKE:
+                    self.outputs &= ~DO_POWER_CUT
                 was_up = self._link_up
                 self._link_up = True
                 if not was_up:
