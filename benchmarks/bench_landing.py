@@ -18,8 +18,10 @@ Prints best and median wall time of repeated runs (the machine is shared) of:
 - the onboard prediction as the cycle makes it (:class:`~hopper_core.dynamics.worker.
   PredictionWorker`): the child started when the hop begins, the retract and the charge
   (their time in the simulated world with the packaged servo table, slept in wall time),
-  the prediction asked once the spring is locked: how long the release waits for it; and the
-  same asked at once (a child that has not finished loading: the cold path).
+  the prediction asked once the spring is locked: how long the release waits for it; the
+  same with a child that only imported the model (the warm-up before session 12); and the
+  prediction asked at once (a child that has not finished loading: the cold path).
+  ``--prediction`` runs this part alone.
 
 at charges 0.3, 0.6 and 1.0 (Earth, the default friction pair).
 
@@ -29,6 +31,7 @@ Run with the project venv: ``.venv/bin/python benchmarks/bench_landing.py [--col
 from __future__ import annotations
 
 import os
+import statistics
 import sys
 import tempfile
 import time
@@ -42,7 +45,7 @@ from hopper_core.dynamics.contact_model import tumble
 from hopper_core.dynamics.landing import LandingOptions, simulate_landing
 from hopper_core.dynamics.rest_plan import clear_rest_tables, plan_rest_point, rest_table
 from hopper_core.dynamics.righting import self_right
-from hopper_core.dynamics.worker import PredictionWorker
+from hopper_core.dynamics.worker import PredictionWorker, child_pool, predict
 from hopper_core.params import HopperParams, load_params
 from hopper_core.robot import MODE_WHEEL, NO_LOAD_SPEED_RAD_S, ServoSetpoint, load_servo_table
 from hopper_core.world import HopperWorld, StandInServos, WorldParams
@@ -70,6 +73,10 @@ def main() -> None:
     p = load_params()
     load = os.getloadavg()
     print(f"machine: {os.cpu_count()} cores, load {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    if "--prediction" in sys.argv:
+        for c in CHARGES:
+            bench_prediction(p, c)
+        return
     first_call("--cold" in sys.argv)
     simulate_hop(p)  # warm every kernel in this process
     for c in CHARGES:
@@ -83,41 +90,56 @@ def retract_and_charge_s(charge: float, dt_s: float = 0.01) -> tuple[float, floa
     """(retract s, charge s) of the simulated world with the packaged servo table: the screw
     at full speed back until the pawl engages, then forward to ``charge``."""
     table = load_servo_table()
-    world = HopperWorld(table, StandInServos(table), params=WorldParams())
-    screw = ServoSetpoint(id=1, mode=MODE_WHEEL, goal=-NO_LOAD_SPEED_RAD_S)
-    world.servo_bank.command(screw)
+    servos = StandInServos(table)
+    world = HopperWorld(table, servos, params=WorldParams())
+    servos.command(ServoSetpoint(id=1, mode=MODE_WHEEL, goal=-NO_LOAD_SPEED_RAD_S))
     while not world.pawl_engaged:
         world.step(dt_s)
     retract = world.time_s
-    world.servo_bank.command(ServoSetpoint(id=1, mode=MODE_WHEEL, goal=NO_LOAD_SPEED_RAD_S))
+    servos.command(ServoSetpoint(id=1, mode=MODE_WHEEL, goal=NO_LOAD_SPEED_RAD_S))
     while world.nut < charge:
         world.step(dt_s)
     return retract, world.time_s - retract
 
 
-def bench_prediction(p: HopperParams, c: float) -> None:
-    """The cycle's prediction: the child warmed at the hop's start, asked once locked."""
+def bench_prediction(p: HopperParams, c: float, repeats: int = 3) -> None:
+    """The cycle's prediction: the child warmed at the hop's start, asked once locked (best
+    and median of ``repeats`` hops, each with a new child as the cycle's)."""
     g, mu_s, mu_d = EARTH_GRAVITY_MPS2, DEFAULT_MU_S, DEFAULT_MU_D
     retract, charge = retract_and_charge_s(c)
+    waits: list[float] = []
+    import_only: list[float] = []
+    cold: list[float] = []
     worker = PredictionWorker()
-    worker.warm()
-    time.sleep(retract + charge)  # the child loads the kernel while the spring charges
-    t0 = time.perf_counter()
-    result = worker.submit(p, c, g, mu_s, mu_d).result()
-    waited = time.perf_counter() - t0
-    worker.stop()
-    t0 = time.perf_counter()
-    worker.warm()
-    worker.submit(p, c, g, mu_s, mu_d).result()
-    cold = time.perf_counter() - t0
-    worker.stop()
+    for _ in range(repeats):
+        worker.warm()
+        time.sleep(retract + charge)  # the child loads the kernel while the spring charges
+        t0 = time.perf_counter()
+        result = worker.submit(p, c, g, mu_s, mu_d).result()
+        waits.append(time.perf_counter() - t0)
+        worker.stop()
+        # The warm-up before: the import alone (numba then loads each function at its first
+        # call, in the prediction).
+        with child_pool() as pool:
+            pool.submit(exec, "import hopper_core.dynamics.hop").result()
+            time.sleep(retract + charge)
+            t0 = time.perf_counter()
+            pool.submit(predict, p, c, g, mu_s, mu_d).result()
+            import_only.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        worker.warm()
+        worker.submit(p, c, g, mu_s, mu_d).result()
+        cold.append(time.perf_counter() - t0)
+        worker.stop()
     assert result.rest is not None
     print(
-        f"prediction at charge {c:.1f}: retract {retract:.1f} s + charge {charge:.1f} s "
-        f"(simulated world); asked when locked, the release waits {waited * 1e3:.0f} ms "
-        f"(rest {result.rest.rest_x_m:.3f} m {result.rest.pose.value}); asked at once in a "
-        f"new child {cold:.2f} s"
+        f"prediction at charge {c:.1f} (rest {result.rest.rest_x_m:.3f} m "
+        f"{result.rest.pose.value}): retract {retract:.1f} s + charge {charge:.1f} s in the "
+        f"simulated world, then"
     )
+    row("  the release waits (warmed child)", (min(waits), statistics.median(waits)))
+    row("  with an import-only warm-up", (min(import_only), statistics.median(import_only)))
+    row("  asked at once in a new child", (min(cold), statistics.median(cold)))
 
 
 def bench_plan(p: HopperParams) -> None:

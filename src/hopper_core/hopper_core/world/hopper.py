@@ -810,10 +810,13 @@ class HopperWorld:
             load = electronics
         else:
             electronics = load = p.electronics_current_a
+            # The servo the righting mechanics drive now (-1: none) and its current.
+            draw = self._righting_draw_a
+            driven, driven_a = (-1, 0.0) if draw is None else (self._righting, draw)
             for sid in self._servo_ids:
                 if bank.torque_enabled(sid):
-                    if sid == self._righting and self._righting_draw_a is not None:
-                        load += self._righting_draw_a  # the righting mechanics' current
+                    if sid == driven:
+                        load += driven_a
                         continue
                     duty = abs(bank.velocity(sid)) / NO_LOAD_SPEED_RAD_S
                     if sid == self._screw and self.pawl_engaged and self.nut > duty:
