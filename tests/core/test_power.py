@@ -202,11 +202,33 @@ def test_current_limit_comes_from_the_channel_table() -> None:
 
 @pytest.mark.parametrize("dt", [-1.0, math.nan, math.inf, 1e9, 5.01])
 def test_a_time_step_out_of_range_is_not_integrated(dt: float) -> None:
-    est = SocEstimator(BatteryParams())
+    params = BatteryParams()
+    est = SocEstimator(params)
     est.update(open_circuit_voltage(0.6, 2), 0.0, 0.0)
-    r = est.update(open_circuit_voltage(0.6, 2), -4.0, dt)
-    assert "not integrated" in r.fault
+    # 4 A for the step would take 0.001 Ah a millisecond: none of it is counted; the estimate
+    # is the sample's own (its open-circuit voltage, the sag of 4 A through the pack taken out).
+    terminal = open_circuit_voltage(0.6, 2) - 4.0 * params.internal_resistance_ohm
+    r = est.update(terminal, -4.0, dt)
+    assert "not integrated" in r.fault and "open-circuit voltage" in r.fault
     assert r.soc == pytest.approx(0.6, abs=1e-6) and est.skipped == 1
+
+
+@pytest.mark.parametrize(("dusk", "dawn"), [(0.21, 1.0), (0.9, 0.05)])
+def test_after_a_gap_the_charge_is_the_packs_not_the_last_count(dusk: float, dawn: float) -> None:
+    """A night asleep (the board reports nothing the estimator can integrate, a leap step of the
+    lunar profile or the whole night): the first sample after it is a pack the sun filled or
+    the heater emptied, and the estimate is that pack's, not dusk's count."""
+    params = BatteryParams(max_dt_s=1800.0)
+    est = SocEstimator(params)
+    est.update(open_circuit_voltage(dusk, 2), 0.0, 0.0)
+    awake_a = -0.46  # the simulated robot's awake draw: never a rest the OCV pull trusts
+    terminal = open_circuit_voltage(dawn, 2) + awake_a * params.internal_resistance_ohm
+    r = est.update(terminal, awake_a, 13.0 * 86400.0)
+    assert r.soc == pytest.approx(dawn, abs=1e-6)
+    assert r.energy_j == pytest.approx(dawn * params.energy_j)
+    # Counting goes on from there.
+    r = est.update(terminal, awake_a, 1800.0)  # 0.46 A for half an hour of a 1 Ah pack
+    assert r.fault == "" and r.soc == pytest.approx(max(0.0, dawn + awake_a * 0.5), abs=1e-9)
 
 
 def test_unknown_charge_is_nan_until_a_plausible_sample() -> None:
@@ -331,6 +353,35 @@ def test_a_wild_stamp_costs_one_step_not_the_rest() -> None:
     est.update(board(0.2))
     assert est.level is Level.OK
     assert est.solar.harvested_j > before
+
+
+def test_a_board_not_heard_leaves_the_charge_and_temperature_unknown_until_it_is() -> None:
+    """The board link's HIBERNATING (the companion cut for the night): the reports say the link
+    is down. From the first of them the pack is not measured: its charge and temperature are
+    unknown (NaN), not dusk's, and the first report heard again gives both afresh."""
+    params = BatteryParams(max_dt_s=1800.0)
+    est = PowerEstimator(params, SolarParams(max_dt_s=1800.0), error_after=10)
+    dusk = open_circuit_voltage(0.5, 2) - 0.1 * params.internal_resistance_ohm
+    est.update(board(0.0, battery_voltage=dusk, battery_current=-0.1, battery_temperature=20.0))
+    assert est.soc == pytest.approx(0.5, abs=0.03)
+    assert est.temperature_c == pytest.approx(20.0, abs=0.2)
+    down = dataclasses.replace(board(1800.0), link_up=False)
+    assert not est.update(down)
+    assert est.consecutive_dropped == 1 < est.error_after  # not yet persistent trouble
+    assert math.isnan(est.soc) and math.isnan(est.temperature_c)
+    assert est.level is Level.WARN and "not measured" in est.message
+    for k in range(2, 600):  # the night, one report per leap step
+        est.update(dataclasses.replace(board(1800.0 * k), link_up=False))
+    assert math.isnan(est.soc) and math.isnan(est.temperature_c)
+    # The wake: a pack the sun has filled, cold; awake, it draws 0.46 A.
+    full = open_circuit_voltage(1.0, 2) - 0.46 * params.internal_resistance_ohm
+    assert est.update(
+        board(1800.0 * 600 + 30.0, battery_voltage=full, battery_current=-0.46,
+              battery_temperature=-40.0)
+    )  # fmt: skip
+    assert est.soc == pytest.approx(1.0, abs=0.03)
+    assert est.temperature_c == pytest.approx(-40.0, abs=0.2)
+    assert not est.unheard and "open-circuit voltage" in est.note
 
 
 def test_rejected_before_conversion_is_counted() -> None:

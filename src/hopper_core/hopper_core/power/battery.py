@@ -4,8 +4,13 @@ Current sign: positive = charging the battery (as the board's ``battery_current`
 
 The estimator distrusts its input: a measurement the pack cannot produce (voltage outside the
 cells' window, current beyond what the channel can measure, non-finite anything) is refused and
-counted, and a time step outside ``0..max_dt_s`` is not integrated, so one bad sample can
-neither move the estimate nor make it NaN for good.
+counted, so one bad sample can neither move the estimate nor make it NaN for good. A time step
+outside ``0..max_dt_s`` (a gap in the samples: a board that cut the companion overnight, a wild
+stamp) is not integrated, and the count is not kept across it either: the charge that went in or
+out over the gap is unknown, so the estimate starts again from the sample's open-circuit voltage
+(compensated for the internal resistance), as at the first sample. Kept as it was, a dusk's
+count after a night asleep said 21 % of a pack the sun had filled (or full of one the heater had
+emptied), and the planner hopped on it.
 """
 
 from __future__ import annotations
@@ -94,7 +99,8 @@ class SocEstimator:
     """Coulomb counting from the measured current, pulled towards the OCV estimate at rest.
 
     ``rejected`` counts the measurements refused as implausible; ``skipped`` the plausible ones
-    whose time step was out of range (their values count, their charge is not integrated).
+    whose time step was out of range (their charge is not integrated; the estimate starts again
+    from their open-circuit voltage).
     """
 
     def __init__(self, params: BatteryParams) -> None:
@@ -123,8 +129,9 @@ class SocEstimator:
     def update(self, voltage_v: float, current_a: float, dt_s: float) -> BatteryEstimate:
         """Fold one measurement taken ``dt_s`` after the previous one into the estimate.
 
-        An implausible measurement leaves the estimate as it was (``fault`` says why); a time
-        step outside ``0..max_dt_s`` (or not finite) is not integrated (``fault`` says so too).
+        An implausible measurement leaves the estimate as it was (``fault`` says why); after a
+        time step outside ``0..max_dt_s`` (or not finite) nothing is integrated and the estimate
+        is the measurement's open-circuit one (``fault`` says so too).
         """
         p = self.params
         fault = self.implausible(voltage_v, current_a)
@@ -132,14 +139,17 @@ class SocEstimator:
             self.rejected += 1
             return self._estimate(voltage_v, current_a, fault)
         ocv_soc = soc_from_ocv(voltage_v - current_a * p.internal_resistance_ohm, p.cells)
+        fault = ""
         if math.isnan(self._soc):
             soc = ocv_soc
         elif not (math.isfinite(dt_s) and 0.0 <= dt_s <= p.max_dt_s):
+            # The gap's charge is unknown: start again from the voltage (module docstring).
             self.skipped += 1
-            return self._estimate(
-                voltage_v,
-                current_a,
-                f"time step {dt_s} s outside 0..{p.max_dt_s:g} s: not integrated",
+            self._rest_s = 0.0
+            soc = ocv_soc
+            fault = (
+                f"time step {dt_s} s outside 0..{p.max_dt_s:g} s: not integrated; "
+                "re-estimated from the open-circuit voltage"
             )
         else:
             soc = self._soc + current_a * dt_s / (p.capacity_ah * 3600.0)
@@ -152,7 +162,7 @@ class SocEstimator:
             self.rejected += 1
             return self._estimate(voltage_v, current_a, f"estimate would be {soc}: refused")
         self._soc = min(1.0, max(0.0, soc))
-        return self._estimate(voltage_v, current_a, "")
+        return self._estimate(voltage_v, current_a, fault)
 
     def _estimate(self, voltage_v: float, current_a: float, fault: str) -> BatteryEstimate:
         p = self.params

@@ -7,6 +7,13 @@ physical limits), and folds the rest into the state-of-charge and solar estimato
 time step from the reports' stamps. A dropped sample changes nothing but the counters; a burst
 of them is a WARN; ``error_after`` in a row is an ERROR, and the charge is then reported as
 unknown (NaN) until a plausible sample arrives.
+
+A report with the board's link down (the board link's HIBERNATING: the companion is cut for the
+night, or the link is lost) says the pack is no longer measured: from it until a plausible
+sample arrives, the charge and the pack's temperature are unknown (NaN), so nothing judges a
+pack that drained, froze or charged unseen on its last known state. The sample that ends the
+silence starts the count again from its open-circuit voltage when the gap was longer than
+``max_dt_s`` (:class:`~hopper_core.power.battery.SocEstimator`).
 """
 
 from __future__ import annotations
@@ -56,6 +63,7 @@ class PowerEstimator:
         self.consecutive_dropped = 0
         self.last_reason = ""  # why the latest dropped sample was dropped
         self.note = ""  # what was odd about the latest accepted sample (a skipped time step)
+        self.unheard = False  # the board's link went down after the latest accepted sample
         self._last_stamp_s = math.nan
 
     # ----- input ----------------------------------------------------------------------------
@@ -68,6 +76,10 @@ class PowerEstimator:
 
     def update(self, reading: BoardReading) -> Verdict:
         """Fold one board report in, or drop it (the verdict says which, and why)."""
+        if not reading.link_up:
+            # Unmeasured from now on: the last sample's pack is not the pack (module docstring).
+            self.unheard = True
+            self.temperature_c = math.nan
         verdict = check_board(reading, self.channels, REQUIRED_CHANNELS)
         if not verdict:
             return self.reject(verdict.reason)
@@ -88,6 +100,7 @@ class PowerEstimator:
         self.note = self.battery.fault or self.solar.fault
         self.accepted += 1
         self.consecutive_dropped = 0
+        self.unheard = False
         return PLAUSIBLE
 
     # ----- output ---------------------------------------------------------------------------
@@ -98,8 +111,9 @@ class PowerEstimator:
 
     @property
     def soc(self) -> float:
-        """State of charge 0..1; NaN while unknown or while the samples are persistently bad."""
-        if self.battery is None or self.persistent_trouble:
+        """State of charge 0..1; NaN while unknown, while the board is not heard (link down)
+        or while the samples are persistently bad."""
+        if self.battery is None or self.persistent_trouble or self.unheard:
             return math.nan
         return self.battery.soc
 
@@ -117,6 +131,8 @@ class PowerEstimator:
             return (
                 f"{self.consecutive_dropped} implausible board samples in a row: {self.last_reason}"
             )
+        if self.unheard:
+            return f"the pack is not measured ({self.last_reason}): charge and temperature unknown"
         if self.consecutive_dropped:
             return f"implausible board sample dropped: {self.last_reason}"
         if self.battery is None:
