@@ -11,6 +11,8 @@ from functools import cache
 import numpy as np
 import pytest
 
+from hopper_core.cycle.machine import Phase
+from hopper_core.errors import ConfigError
 from hopper_core.lunar import Action, PlannerParams
 from hopper_core.lunar.gate import HopGate
 from hopper_core.lunar.site import SiteParams
@@ -125,3 +127,95 @@ def test_a_fallen_robots_light_is_not_learned() -> None:
         assert gate.observe(float(t), 0.5 * model) == 1.0  # not at 600: the fall restarted it
     scale = gate.observe(1000.0, 0.5 * model)
     assert scale == pytest.approx(1.0 + gate.params.scale_gain * (0.5 - 1.0), abs=0.01)
+
+
+# ----- a hop under way -------------------------------------------------------------------------
+
+
+def _near_the_floor(gate: HopGate) -> tuple[float, float]:
+    """A charge just enough for one hop, and what the hop's charge takes of it (fractions)."""
+    d = _decide(gate).decision
+    assert d is not None and d.action is Action.HOP
+    full = gate.battery.energy_j
+    return (d.floor_j + d.hop_cost_j) / full + 0.002, d.hop_cost_j / full
+
+
+def test_a_hop_under_way_is_not_judged_again_as_its_charge_pays_for_it() -> None:
+    """Allowed near the floor, the hop's own charge takes the pack under it: judged again, the
+    verdict would say wait (the simulator leapt on it with the spring locked, and released a
+    week later at -180 degC); under way, the verdict is the one that allowed it."""
+    gate = _gate()
+    soc, cost = _near_the_floor(gate)
+    assert _decide(gate, 0.0, soc=soc).hop_allowed
+    gate.on_phase(0.5, Phase.STEERING)
+    assert gate.hop_under_way
+    for t, phase in ((2.0, Phase.RETRACT), (10.0, Phase.CHARGE), (25.0, Phase.LOCKED)):
+        gate.on_phase(t, phase)
+        v = _decide(gate, t, soc=soc - cost)  # the charge has paid the hop
+        assert v.hop_allowed and v.under_way and v.time_to_next_hop_s == 0.0 and v.reason == ""
+        assert v.decision is not None and v.decision.action is Action.HOP
+        now = _decide(_gate(), t, soc=soc - cost).budget  # the numbers are now's
+        assert v.sun_time_s == DAY.at(t) and v.budget == now
+    # The same pack judged afresh (no hop under way) waits: the double count the hold avoids.
+    fresh = _decide(_gate(), 25.0, soc=soc - cost)
+    assert not fresh.hop_allowed and fresh.time_to_next_hop_s > 0.0
+
+
+def test_a_hop_allowed_before_the_evenings_sleep_is_not_put_to_sleep_halfway() -> None:
+    gate = _gate()
+    d = _decide(gate).decision
+    assert d is not None and math.isfinite(d.sleep_s)
+    before = d.sleep_s - DAY.epoch_s - 30.0  # clock s: half a minute before the sleep time
+    assert _decide(gate, before).hop_allowed
+    gate.on_phase(before + 1.0, Phase.STEERING)
+    gate.on_phase(before + 20.0, Phase.CHARGE)
+    v = _decide(gate, before + 60.0)
+    assert v.hop_allowed and v.under_way
+    asleep = _decide(_gate(), before + 60.0)  # judged afresh: the night's sleep, for hours
+    assert asleep.decision is not None and asleep.decision.action is Action.HIBERNATE
+    assert asleep.time_to_next_hop_s > 3600.0
+
+
+def test_a_hop_stops_being_under_way_when_it_flies_ends_or_outlasts_its_bound() -> None:
+    gate = _gate(min_hop_interval_s=600.0)
+    soc, cost = _near_the_floor(gate)
+    # It flies: the cadence counts from it and judges the next one.
+    assert _decide(gate, 0.0, soc=soc).hop_allowed
+    gate.on_phase(1.0, Phase.STEERING)
+    gate.on_hop(40.0)
+    assert not gate.hop_under_way
+    gate.on_phase(40.5, Phase.FLIGHT)  # the rest of this hop's phases start nothing
+    v = _decide(gate, 41.0, soc=soc - cost)
+    assert not v.hop_allowed and not v.under_way and not gate.hop_under_way
+    # It ends without a flight (IDLE, a fault, a discharge): judged again.
+    gate = _gate()
+    assert _decide(gate, 0.0, soc=soc).hop_allowed
+    gate.on_phase(1.0, Phase.CHARGE)
+    gate.on_phase(5.0, Phase.DISCHARGE)
+    assert not gate.hop_under_way and not _decide(gate, 6.0, soc=soc - cost).hop_allowed
+    # Nor does the verdict of a hop that just ended start another.
+    assert _decide(gate, 7.0, soc=soc).hop_allowed
+    gate.on_phase(8.0, Phase.STEERING)
+    assert _decide(gate, 9.0, soc=soc - cost).under_way
+    gate.on_phase(10.0, Phase.IDLE)
+    gate.on_phase(10.1, Phase.STEERING)
+    assert not gate.hop_under_way
+    # It outlasts under_way_max_s: judged again, and said so by the verdict.
+    gate = HopGate(DAY, gate.params, BatteryParams(), SolarParams(), _budget(), under_way_max_s=60)
+    assert _decide(gate, 0.0, soc=soc).hop_allowed
+    gate.on_phase(1.0, Phase.LOCKED)
+    assert _decide(gate, 61.0, soc=soc - cost).under_way
+    late = _decide(gate, 62.0, soc=soc - cost)
+    assert not late.hop_allowed and not late.under_way and not gate.hop_under_way
+
+
+def test_only_an_allowed_hop_is_held() -> None:
+    """A cycle in a hop's phases the gate did not allow (an operator's hop, a refused budget)
+    is judged as ever."""
+    gate = _gate()
+    assert not _decide(gate, 0.0, temp=-25.0).hop_allowed
+    gate.on_phase(1.0, Phase.STEERING)
+    assert not gate.hop_under_way
+    assert not _decide(gate, 2.0, temp=-25.0).hop_allowed
+    with pytest.raises(ConfigError, match="under_way_max_s"):
+        HopGate(DAY, gate.params, BatteryParams(), SolarParams(), _budget(), under_way_max_s=-1)

@@ -19,6 +19,16 @@ normal the terrain's up, whatever the heading): a hop starts upright; a fallen r
 not the forecast's, so what it measures is not learned (the period starts again once it is up).
 The cadence counts from :meth:`HopGate.on_hop`.
 
+A hop under way is not judged again. The planner allowed it with its cost counted against the
+pack; from the first step of the cycle's hop (:meth:`HopGate.on_phase`: steering, retract,
+charge, locked, release and on) the screw pays that cost, and a planner asked again counts it a
+second time: a pack allowed near its floor fell under it halfway through the charge, and the
+verdict turned to "wait 0.4 h" (or, at the evening's sleep time, "hibernate until dawn") with
+the spring locked. The simulator leaps on such a verdict while the robot is still, so the
+release came a week later, at -180 degC with the pack empty. Until the hop flies
+(:meth:`HopGate.on_hop`), the cycle leaves the hop's phases, or ``under_way_max_s`` passes, the
+verdict stays the one that allowed it (``under_way`` says so).
+
 Pure: times are the caller's clock (s) and every measurement is passed in.
 """
 
@@ -27,6 +37,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from hopper_core.cycle.machine import Phase
+from hopper_core.errors import ConfigError
 from hopper_core.lunar.planner import Action, Decision, EnergyPlanner, PlannerParams
 from hopper_core.lunar.site import SiteParams
 from hopper_core.lunar.thermal import CurrentLimits, lipo_limits
@@ -34,9 +46,23 @@ from hopper_core.power.battery import BatteryParams
 from hopper_core.power.budget import BudgetParams, EnergyBudget, energy_budget
 from hopper_core.power.solar import SolarParams
 
-__all__ = ["GateVerdict", "HopGate"]
+__all__ = ["HOP_PHASES", "GateVerdict", "HopGate"]
 
 _UP = (0.0, 0.0, 1.0)
+
+#: The cycle's phases of a hop, from the first step it takes for it to the landing.
+HOP_PHASES = frozenset(
+    {
+        Phase.STEERING,
+        Phase.RETRACT,
+        Phase.CHARGE,
+        Phase.LOCKED,
+        Phase.RELEASE,
+        Phase.TAKEOFF,
+        Phase.FLIGHT,
+        Phase.LANDING,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -50,6 +76,7 @@ class GateVerdict:
     budget: EnergyBudget
     limits: CurrentLimits
     decision: Decision | None  # None when the planner was not asked (charge unknown, cold)
+    under_way: bool = False  # a hop allowed before is under way: this is its verdict, kept
 
 
 class HopGate:
@@ -65,8 +92,12 @@ class HopGate:
         *,
         charge_level: float = 1.0,
         observe_period_s: float = 600.0,
+        under_way_max_s: float = 600.0,
     ) -> None:
+        if not under_way_max_s >= 0.0:
+            raise ConfigError(f"under_way_max_s must be >= 0, got {under_way_max_s}")
         self.site = site
+        self.under_way_max_s = under_way_max_s
         self.battery = battery
         self.budget_params = budget
         self.charge_level = charge_level
@@ -83,6 +114,9 @@ class HopGate:
             battery_capacity_ah=battery.capacity_ah,
         )
         self.last_hop_s = -math.inf  # site time
+        self.last: GateVerdict | None = None  # the latest verdict
+        self._held: GateVerdict | None = None  # the verdict of the hop under way
+        self._held_since_s = math.nan  # clock s
         self._sum_w = 0.0
         self._samples = 0
         self._period_start_s = math.nan
@@ -92,8 +126,28 @@ class HopGate:
         return self.planner.params
 
     def on_hop(self, clock_s: float) -> None:
-        """A hop happened at ``clock_s`` (the cadence counts from it)."""
+        """A hop happened at ``clock_s`` (the cadence counts from it; the hop is no longer
+        under way)."""
         self.last_hop_s = self.site.at(clock_s)
+        self._held = None
+        self.last = None  # it was this hop's: the hop's later phases hold nothing
+
+    def on_phase(self, clock_s: float, phase: Phase | int) -> None:
+        """The cycle's phase at ``clock_s`` (``hopper/state``'s): entering a hop's phases
+        (:data:`HOP_PHASES`) on the heels of an allowed verdict makes that hop under way; any
+        other phase ends it."""
+        if int(phase) not in HOP_PHASES:
+            self._held = None
+        elif self._held is None and self.last is not None and self.last.hop_allowed:
+            if self.last.under_way:
+                return  # the verdict of a hop that just ended starts no other
+            self._held = replace(self.last, under_way=True)
+            self._held_since_s = clock_s
+
+    @property
+    def hop_under_way(self) -> bool:
+        """A hop this gate allowed is under way (its verdict is kept)."""
+        return self._held is not None
 
     def observe(self, clock_s: float, solar_power_w: float, *, upright: bool = True) -> float:
         """One measurement of the panel's delivered power; folds the period's mean into the
@@ -125,6 +179,24 @@ class HopGate:
         load_power_w: float,
     ) -> GateVerdict:
         """The verdict at ``clock_s`` (see the module docstring)."""
+        self.last = self._decide(
+            clock_s,
+            soc=soc,
+            temperature_c=temperature_c,
+            solar_power_w=solar_power_w,
+            load_power_w=load_power_w,
+        )
+        return self.last
+
+    def _decide(
+        self,
+        clock_s: float,
+        *,
+        soc: float,
+        temperature_c: float,
+        solar_power_w: float,
+        load_power_w: float,
+    ) -> GateVerdict:
         now = self.site.at(clock_s)
         p = self.planner.params
         budget = energy_budget(
@@ -142,6 +214,11 @@ class HopGate:
         ) -> GateVerdict:
             return GateVerdict(allowed, reason, wait_s, now, budget, limits, decision)
 
+        held = self._held
+        if held is not None:
+            if clock_s - self._held_since_s <= self.under_way_max_s:
+                return replace(held, sun_time_s=now, budget=budget, limits=limits)
+            self._held = None  # a hop that neither flew nor ended: judged again from now
         if math.isnan(soc):
             return verdict(False, budget.reason, math.inf)
         if limits.discharge_a < p.hop_current_a:
