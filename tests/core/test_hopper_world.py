@@ -226,6 +226,9 @@ def test_a_pose_the_model_cannot_right_stays_down_after_its_attempt_s_draw() -> 
     assert plan is not None and not plan.success and "range" in plan.reason
     assert plan.peak_torque_nm <= plan.torque_limit_nm  # within its torque: the range ran out
     run_until(world, lambda: world.time_s >= jump.release_time_s + rest.rest_time_s + DT, 20.0)
+    # It rests where the model says (ahead of the release), on its back: the switch off.
+    assert (world.x_m, world.y_m) == pytest.approx(rest.rest_point(jump.start_xy_m, 0.0))
+    assert world.x_m > 0.0 and not world.upright
     draws, took = _righting_servo_draw(world, plan.duration_s + 5.0)
     assert took == math.inf and not world.digital_inputs() & DI.UPRIGHT
     attempt = draws[: math.ceil(plan.duration_s / DT - 1e-9)]
