@@ -2,7 +2,8 @@
 
 The supervisor predicts the hop (its landing model's rest and righting), the world lands and
 rights the robot by the same mechanics, and the cycle's SELF_RIGHTING phase judges by what the
-servos (the righting arm's position) and the board (the tilt switch) report.
+servos (the righting arm's position) and the board (the tilt switch) report. The hop's result
+carries the predicted rest beside what the tilt switch saw.
 """
 
 from __future__ import annotations
@@ -10,11 +11,14 @@ from __future__ import annotations
 from concurrent.futures import Future
 from typing import Any
 
+import pytest
 from _world_helpers import hop_result, predict, table
 
 from hopper_core.cycle import CycleConfig, ErrorCode, FaultCode, Operation, Phase
 from hopper_core.cycle.controller import Outcome
+from hopper_core.cycle.observe import LandedPose
 from hopper_core.cycle.supervisor import Clocks, CycleSupervisor, SupervisorConfig
+from hopper_core.dynamics import RestPose
 from hopper_core.params import HopperParams, load_params
 from hopper_core.power.spring import SpringEnergyCurve
 from hopper_core.world import HopperWorld, StandInServos, WorldParams, nut_stroke_m
@@ -102,6 +106,13 @@ def test_the_cycle_rights_the_robot_when_the_mechanics_have_rolled_it() -> None:
     took = rig.world.time_s - rig.entered_righting_s
     # Not before the roll's time; after it, the arm's first 0.1 rad and a few ticks.
     assert plan.righting.duration_s <= took < plan.righting.duration_s + 0.2
+    # The hop's result: the predicted rest and righting beside what the tilt switch saw, and
+    # the odometry at the rest point moved by the righting's roll, where the world is.
+    r = rig.sup.result(int(outcome.code), outcome.message, rig.t())
+    assert r.prediction is not None and r.prediction.result.rest == plan
+    assert plan.pose is RestPose.ON_SIDE and r.landed_pose is LandedPose.FALLEN and r.righted
+    assert (r.x_m, r.y_m) == pytest.approx(plan.rest_point((0.0, 0.0), 0.0, righted=True))
+    assert (r.x_m, r.y_m) == pytest.approx((rig.world.x_m, rig.world.y_m), abs=1e-9)
 
 
 def test_a_pose_the_model_cannot_right_is_a_fault_with_what_the_sensors_said() -> None:
@@ -120,3 +131,8 @@ def test_a_pose_the_model_cannot_right_is_a_fault_with_what_the_sensors_said() -
     took = rig.world.time_s - rig.entered_righting_s
     config = rig.sup.ctl.config
     assert took < config.righting_settle_s + 2.0 < config.righting_timeout_s
+    r = rig.sup.result(int(outcome.code), outcome.message, rig.t())
+    assert r.prediction is not None and r.prediction.result.rest == plan
+    assert plan.pose is RestPose.ON_BACK and r.landed_pose is LandedPose.FALLEN
+    assert not r.righted
+    assert (r.x_m, r.y_m) == pytest.approx((rig.world.x_m, rig.world.y_m), abs=1e-9)
