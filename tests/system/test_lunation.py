@@ -20,9 +20,11 @@ import pytest
 from hopper_core.lunar.lunation import judge, read_world_log
 from hopper_core.lunar.site import SiteParams
 
-#: Outside make test (scripts/test.sh deselects it) until it passes reliably: in this
-#: session's last runs a hop started on a pack too cold or empty to release it, and the mission
-#: ended on it (issue 26's note). ``python -m pytest -m lunar`` runs it.
+#: Outside make test (scripts/test.sh deselects it) until it passes reliably: a hop allowed
+#: near the pack's floor is judged again while it charges, the budget turns to wait, and the
+#: simulator leaps with the spring locked; the release comes in the cold or not at all. The
+#: core holds the verdict of a hop under way (HopGate.on_phase); the power monitor does not
+#: call it yet (docs/lunar-day.md, "Session 12"). ``python -m pytest -m lunar`` runs it.
 pytestmark = pytest.mark.lunar
 
 ROOT = Path(__file__).resolve().parents[2]
