@@ -15,8 +15,9 @@ hop / wait / hibernate from the sun at the site, ``site.*``). The site's time is
 clock plus ``site.epoch_utc`` (``clock_zero: clock``: sim time in the simulator, UTC on the
 robot with the epoch 1970-01-01), or counted from the node's start (``clock_zero: start``: a
 simulator on wall time, whose sim time starts with it). Hops (``hopper/state``'s hop count)
-start the planner's cadence. The diagnostics carry the decision, the pack's temperature and its
-current limits.
+start the planner's cadence; its phase tells the gate when a hop it allowed is under way (that
+hop is not judged again until it flies or ends). The diagnostics carry the decision, the pack's
+temperature and its current limits.
 
 With ``state_file`` set, the harvested total survives a restart (:mod:`hopper_core.power.persist`:
 written atomically every ``state_period_s`` of the node's clock, on a writer thread, and when
@@ -227,6 +228,9 @@ class PowerMonitorNode(Node):
         if self._hop_count is not None and count > self._hop_count:
             self._gate.on_hop(self._clock_s())
         self._hop_count = count
+        # A hop the gate allowed is under way from its first phase: not judged again until it
+        # flies or ends (hopper_core.lunar.gate, "A hop under way").
+        self._gate.on_phase(self._clock_s(), int(msg.phase))
 
     @property
     def estimator(self) -> PowerEstimator:
@@ -365,6 +369,7 @@ class PowerMonitorNode(Node):
                 KeyValue(key="discharge_limit_a", value=f"{lim.discharge_a:.2f}"),
                 KeyValue(key="pack_limits", value=lim.reason or "full rate"),
                 KeyValue(key="decision", value=str(d) if d is not None else "not asked"),
+                KeyValue(key="hop_under_way", value=str(v.under_way)),
                 KeyValue(key="time_to_next_hop_s", value=f"{v.time_to_next_hop_s:.0f}"),
                 KeyValue(
                     key="local_solar_time_h",

@@ -86,6 +86,23 @@ def test_a_hold_leaps_in_rest_steps_to_the_budget_time_with_a_board_per_step() -
     assert out.frames and out.frames[-1].time_s - t_start - 3600.0 <= sim.pacer.frame_s + 1e-9
 
 
+def test_no_leap_while_the_spring_is_held_whatever_the_budget_says() -> None:
+    """A locked, charged spring is a hop under way (its release is the cycle's next step): a
+    budget that says the next hop is an hour away leaps nothing until the spring is safe; a
+    leap then runs as before (lunar runs skipped ahead 1800 s steps with the screw holding)."""
+    sim = leaping()
+    wall = started(sim)
+    w = sim.world
+    w.pawl_engaged, w.crouched, w.nut = True, False, 0.5  # locked off the preload stop
+    t_start = w.time_s
+    sim.hold(t_start + 3600.0)
+    wall.tick(6)
+    assert sim.pacer.leaps == 0 and w.time_s - t_start < 6 * sim.pacer.frame_s + 1e-9
+    w.pawl_engaged = False  # released (or discharged): nothing charged
+    wall.tick(2)
+    assert sim.pacer.leaps >= 1
+
+
 def test_a_short_wait_is_not_leapt_and_no_hold_runs_at_full_rate() -> None:
     sim = leaping()
     wall = started(sim)

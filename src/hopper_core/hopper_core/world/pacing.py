@@ -57,7 +57,7 @@ from hopper_core.robot import (
     ServoSetpoint,
     load_servo_table,
 )
-from hopper_core.robot.board import DigitalOutput, WakeSettings
+from hopper_core.robot.board import DigitalOutput, WakeSettings, spring_safe
 from hopper_core.world.actuators import StandInServos
 from hopper_core.world.ahead import TakeoffAhead
 from hopper_core.world.hibernation import BoardSleep, SleepEvent, SleepState
@@ -616,6 +616,10 @@ class PacedSim:
 
     def leap_target_s(self) -> float:
         if self._jump is not None or not self.world.at_rest:
+            return -math.inf
+        if not spring_safe(self.world.digital_inputs()):
+            # A held spring is a hop under way (the board refuses HIBERNATE on the same rule):
+            # its release is the cycle's next step, whatever the budget says of the next hop.
             return -math.inf
         state = self.sleep.state
         if state is SleepState.ASLEEP:
