@@ -12,6 +12,7 @@
   <exec_depend>hopper_msgs</exec_depend>
   <!-- the MCAP writer (bag recover) and the ros2msg schema text (bridge) live with the recorder -->
   <exec_depend>hopper_bringup</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>

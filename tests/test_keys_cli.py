@@ -143,3 +143,44 @@ def test_refusals_say_why_and_change_nothing(
     assert (
         code == ErrorCode.INVALID_ARGUMENT and "mode 0644 lets others read it" in said["error_msg"]
     )
+
+
+ROBOT_YAML = Path(__file__).resolve().parents[1] / "hopper_bringup" / "config" / "robot.yaml"
+
+
+def test_robot_makes_the_node_keys_its_parameter_file_names_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``hopper keys robot`` reads the robot's own parameter file (one home for the paths): a
+    node key for each node that signs, in the file it names, all in the one table it names;
+    run again it keeps what is there."""
+    monkeypatch.setenv("HOME", str(tmp_path))
+    rng = Rng()
+    code, answer, _ = hopper_keys(["robot", "--config", str(ROBOT_YAML)], capsys, rng)
+    assert code == 0, answer
+    keys_dir = tmp_path / ".config" / "hopper" / "keys"
+    table = KeyStore.load(keys_dir / "robot-table.yaml")
+    nodes = {"servo_driver", "board_link", "cycle", "power_monitor"}
+    assert {Path(p).name for p in answer["written"]} == {f"{n}.yaml" for n in nodes} | {
+        "robot-table.yaml"
+    }
+    for n in nodes:
+        key = load_key(keys_dir / f"{n}.yaml")
+        assert key.role is Role.NODE and key.key_id == f"{n}-20261223"
+        assert table.get(key.key_id) is not None
+        assert stat.S_IMODE((keys_dir / f"{n}.yaml").stat().st_mode) == 0o600
+    again = hopper_keys(["robot", "--config", str(ROBOT_YAML)], capsys, rng)
+    assert again[0] == 0 and again[1]["written"] == []
+
+
+def test_robot_refuses_a_file_whose_nodes_read_two_tables(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    config = tmp_path / "robot.yaml"
+    config.write_text(
+        "/**/cycle:\n  ros__parameters:\n    auth:\n      key_table: /a.yaml\n"
+        "/**/monitor:\n  ros__parameters:\n    auth:\n      key_table: /b.yaml\n"
+    )
+    code, answer, _ = hopper_keys(["robot", "--config", str(config)], capsys, Rng())
+    assert code != 0 and answer["error_code"] == ErrorCode.INVALID_ARGUMENT
+    assert "one key table" in answer["error_msg"]

@@ -16,6 +16,10 @@ No ROS graph: the files are handed around by hand (``scp``), never over ROS
   key for the ``hopper`` command, keys for teleop and the mission, one node key per node of the
   stack (hopper_core.auth.receiver.DEV_KEYS), unless it is there. ``make run`` and the test
   fixtures make one; never on a robot.
+- ``robot [--config FILE] [--days N]``: on the robot, a node key for every node whose
+  ``auth.key_file`` the robot's parameter file (hopper_bringup ``config/robot.yaml``) names and
+  that is missing, each added to the table it names; existing files are kept. Then add the
+  operators' keys with ``new``.
 
 Default places: the key files under ``$HOPPER_KEY_DIR`` (``~/.config/hopper/keys``), the table at
 ``$HOPPER_KEY_TABLE`` (``robot-table.yaml`` in that directory).
@@ -32,6 +36,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import yaml
+from ament_index_python.packages import get_package_share_directory
+
 from hopper_core.auth.keys import (
     Key,
     KeyFileError,
@@ -42,8 +49,14 @@ from hopper_core.auth.keys import (
     save_keys,
     utc_date,
 )
-from hopper_core.auth.receiver import AUTH_DIR_ENV, provision_dev
+from hopper_core.auth.receiver import (
+    AUTH_DIR_ENV,
+    provision_dev,
+    provision_robot,
+    robot_key_plan,
+)
 from hopper_core.cycle.machine import ErrorCode
+from hopper_core.errors import ConfigError
 from hopper_tools.common import Out
 
 #: How long a new key is valid unless told (days).
@@ -65,7 +78,7 @@ def add_parser(commands: Any, parser_class: type[argparse.ArgumentParser]) -> No
     """The ``keys`` verb and its actions, on the ``hopper`` command's subparsers."""
     p = commands.add_parser(
         "keys",
-        help="new | list | revoke | rotate: operators' keys and the robot's table (no ROS)",
+        help="new | list | revoke | rotate | dev | robot: keys and the robot's table (no ROS)",
         description="operators' key files and the robot's table of accepted keys",
     )
     sub = p.add_subparsers(dest="action", required=True, parser_class=parser_class)
@@ -95,6 +108,11 @@ def add_parser(commands: Any, parser_class: type[argparse.ArgumentParser]) -> No
     a.add_argument("--table", **table)
     a = sub.add_parser("dev", help="a development key directory (make run, tests), if missing")
     a.add_argument("--dir", type=Path, default=None, help=f"where (default: ${AUTH_DIR_ENV})")
+    a = sub.add_parser("robot", help="the robot's node keys its parameter file names, if missing")
+    a.add_argument(
+        "--config", type=Path, default=None, help="the parameter file (default: robot.yaml)"
+    )
+    a.add_argument("--days", type=int, default=DEFAULT_DAYS, help="valid for this many days")
 
 
 def _entry(key: Key, now_s: float, soon_days: int) -> dict[str, Any]:
@@ -134,6 +152,8 @@ def run(
             return _list(args, out, now_s())
         if args.action == "dev":
             return _dev(args, out, now_s(), random_bytes)
+        if args.action == "robot":
+            return _robot(args, out, now_s(), random_bytes)
         table_path = args.table or default_table()
         store = KeyStore.load(table_path) if table_path.exists() else KeyStore()
         if args.action == "revoke":
@@ -188,6 +208,30 @@ def _dev(
     out.answer(
         {"error_code": 0, "dir": str(where), "written": written},
         f"development keys in {where}: " + (", ".join(written) if written else "already there"),
+    )
+    return 0
+
+
+def robot_config() -> Path:
+    """The installed robot profile's parameter file (hopper_bringup ``config/robot.yaml``)."""
+    return Path(get_package_share_directory("hopper_bringup"), "config", "robot.yaml")
+
+
+def _robot(
+    args: argparse.Namespace, out: Out, now: float, random_bytes: Callable[[int], bytes]
+) -> int:
+    path = args.config or robot_config()
+    try:
+        parameters = yaml.safe_load(path.read_text(encoding="utf-8"))
+        plan = robot_key_plan(parameters if isinstance(parameters, dict) else {})
+    except (OSError, yaml.YAMLError, ConfigError) as e:
+        raise KeyFileError(f"{path}: {e}") from e
+    written = provision_robot(plan, now, random_bytes, args.days)
+    out.answer(
+        {"error_code": 0, "config": str(path), "table": plan.table, "written": written},
+        f"robot keys from {path}: "
+        + (", ".join(written) if written else "every node key is there")
+        + f"\n  table {plan.table}; add the operators' keys with: hopper keys new",
     )
     return 0
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 import datetime as dt
 import os
 from collections import Counter
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Final
@@ -111,6 +111,71 @@ def provision_dev(
         written.append(f"{stem}.yaml")
     save_keys(table, keys)  # last: a table never names a key whose file is missing
     written.append(TABLE_NAME)
+    return written
+
+
+@dataclass(frozen=True)
+class RobotKeyPlan:
+    """Where a robot's parameter file puts its keys: the one table every checking node reads
+    and each signing node's own key file (``~`` not yet expanded)."""
+
+    table: str
+    key_files: dict[str, str]  # node name -> its auth.key_file
+
+
+def robot_key_plan(parameters: Mapping[str, object]) -> RobotKeyPlan:
+    """The key files and the table a ROS parameter file (``/**/node: ros__parameters: auth:``)
+    names; ConfigError if two nodes name different tables or none names one."""
+    tables: dict[str, str] = {}
+    files: dict[str, str] = {}
+    for section, body in parameters.items():
+        params = body.get("ros__parameters", {}) if isinstance(body, Mapping) else {}
+        auth = params.get("auth", {}) if isinstance(params, Mapping) else {}
+        if not isinstance(auth, Mapping):
+            continue
+        node = str(section).rsplit("/", 1)[-1]
+        if auth.get("key_table"):
+            tables[node] = str(auth["key_table"])
+        if auth.get("key_file"):
+            files[node] = str(auth["key_file"])
+    named = set(tables.values())
+    if len(named) != 1:
+        said = ", ".join(f"{n}: {t}" for n, t in sorted(tables.items())) or "none"
+        raise ConfigError(f"the nodes must read one key table; they name {said}")
+    return RobotKeyPlan(named.pop(), files)
+
+
+def provision_robot(
+    plan: RobotKeyPlan,
+    now_s: float,
+    random_bytes: Callable[[int], bytes],
+    days: int,
+) -> list[str]:
+    """A node key for every node of ``plan`` whose key file is missing (id ``<node>-<date>``,
+    role node, valid ``days``), each added to the table (made if missing); files already there
+    are left as they are. The paths written, each key file before the table."""
+    if days < 1:
+        raise KeyFileError(f"days {days}: a key is valid for at least one day")
+    table = Path(os.path.expanduser(plan.table))
+    store = KeyStore.load(table) if table.exists() else KeyStore()
+    today = dt.datetime.fromtimestamp(now_s, tz=dt.UTC).date()
+    written = []
+    for node, file in sorted(plan.key_files.items()):
+        path = Path(os.path.expanduser(file))
+        if path.exists():
+            continue
+        key_id = f"{node}-{today:%Y%m%d}"
+        key = new_key(
+            key_id, f"node {node}", Role.NODE, today + dt.timedelta(days=days), random_bytes
+        )
+        store.add(key)  # a taken id is refused: a new key never reuses one
+        path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+        save_keys(path, [key])
+        written.append(str(path))
+    if written or not table.exists():
+        table.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
+        store.save(table)  # last: a table never names a key whose file is missing
+        written.append(str(table))
     return written
 
 
