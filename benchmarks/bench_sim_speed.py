@@ -11,6 +11,9 @@ this process (simulated seconds per wall second between the first /clock and the
 jump pauses included) and also printed as the sim node's own summary. Goal: >= 20x achieved
 with every hop succeeding.
 
+``--auth on,off`` flies each scale with authorisation as it ships and with ``auth.required``
+false on every node, in the same run (the cost of signing and checking every stream).
+
 Per run it also prints each node process's CPU seconds per simulated second: unlike the
 factor, that does not depend on what else the machine runs, and it names the bottleneck.
 
@@ -32,6 +35,7 @@ import sys
 import tempfile
 import threading
 import time
+from pathlib import Path
 
 import psutil
 
@@ -115,7 +119,28 @@ class ClockProbe:
         self._ctx.try_shutdown()
 
 
-def fly(scale: float, extra: list[str]) -> dict[str, object]:
+AUTH_NODES = ("sim_node", "cycle", "monitor", "power_monitor", "mission")
+
+
+def profile_with_auth(auth: str, where: str) -> str:
+    """The sim profile as it ships (``on``: every stream signed and checked), or the same graph
+    with ``auth.required`` false on every node (``off``), written into ``where``."""
+    if auth == "on":
+        return "sim"
+    params = Path(where, "auth-off.yaml")
+    params.write_text(
+        "".join(
+            f"/**/{n}:\n  ros__parameters:\n    auth:\n      required: false\n" for n in AUTH_NODES
+        )
+    )
+    profile = Path(where, "sim-auth-off.yaml")
+    profile.write_text(
+        f"extends: sim\nparameter_files: [common.yaml, mission.yaml, sim.yaml, {params}]\n"
+    )
+    return str(profile)
+
+
+def fly(scale: float, extra: list[str], auth: str = "on") -> dict[str, object]:
     probe = ClockProbe()
     try:
         with tempfile.TemporaryDirectory() as out:
@@ -124,7 +149,7 @@ def fly(scale: float, extra: list[str]) -> dict[str, object]:
                 "-m",
                 "hopper_bringup.launcher",
                 "--profile",
-                "sim",
+                profile_with_auth(auth, out),
                 "--duration",
                 str(round(60 + 400 / scale)),
                 "-p",
@@ -207,6 +232,7 @@ def main() -> None:
     ap.add_argument("--world-only", action="store_true", help="only the no-ROS baseline")
     ap.add_argument("--extra", action="append", default=[], help="launcher -p override")
     ap.add_argument("--wall-timeouts", action="store_true", help="mission waits as wall time")
+    ap.add_argument("--auth", default="on", help="auth.required on and/or off (on,off: same run)")
     args = ap.parse_args()
 
     w = world_alone()
@@ -217,18 +243,20 @@ def main() -> None:
     if args.world_only:
         return
     print(
-        "asked | achieved (/clock) | hops | charges played (asked 1.00, 0.60) | wall s | sim node"
+        "asked auth | achieved (/clock) | hops | charges played (asked 1.00, 0.60) | wall s | "
+        "sim node"
     )
     results = []
-    for scale in (float(x) for x in args.scales.split(",")):
+    runs = [(float(x), a) for x in args.scales.split(",") for a in args.auth.split(",")]
+    for scale, auth in runs:
         extra = list(args.extra)
         if args.wall_timeouts:
             extra.append(f"mission.server_timeout_s:={min(3600.0, 30.0 * scale)}")
-        r = fly(scale, extra)
+        r = fly(scale, extra, auth)
         results.append(r)
         played = ", ".join(f"{c:.2f}" for c in r["played"])  # type: ignore[attr-defined]
         print(
-            f"{scale:5g}x | {r['factor']:6.2f}x ({r['factor'] / scale * 100:3.0f} %) "  # type: ignore[operator]
+            f"{scale:5g}x {auth:>3} | {r['factor']:6.2f}x ({r['factor'] / scale * 100:3.0f} %) "  # type: ignore[operator]
             f"| {r['hops']} | [{played}] | {r['wall_s']:.1f} | {r['sim']}",
             flush=True,
         )
@@ -241,7 +269,9 @@ def main() -> None:
         )
         for e in r["errors"]:  # type: ignore[attr-defined]
             print(f"      {e}")
-    met = [r for r in results if r["ok"] and r["factor"] >= 20.0]  # type: ignore[operator]
+    # The goal is the stack as it ships: authorisation on.
+    shipped = [r for r, (_scale, auth) in zip(results, runs, strict=True) if auth == "on"]
+    met = [r for r in shipped if r["ok"] and r["factor"] >= 20.0]  # type: ignore[operator]
     print(
         f"goal >= 20x with every hop succeeding: {'met' if met else 'NOT met'}"
         + (f" (best {max(float(r['factor']) for r in met):.1f}x)" if met else "")  # type: ignore[arg-type]

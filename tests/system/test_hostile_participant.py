@@ -56,11 +56,15 @@ from hopper_msgs.msg import (
 from hopper_msgs.srv import (
     Abort,
     Charge,
+    ClearServoErrors,
     Discharge,
+    Hibernate,
     Release,
     Reset,
     SelfRight,
+    SetBoardOutputs,
     SetLiveParameters,
+    SetServoTorque,
     Steer,
 )
 from hopper_ros import qos
@@ -78,6 +82,21 @@ SERVICES: dict[str, Any] = {
     "steer": Steer,
     "reset": Reset,
 }
+#: The drivers' services (profile sim-wire: the real servo driver and board link behind ptys),
+#: each with a request that would move or cut something if it were obeyed.
+DRIVER_SERVICES: dict[str, tuple[Any, Callable[[], Any]]] = {
+    names.SERVO_SET_TORQUE: (SetServoTorque, lambda: SetServoTorque.Request(ids=[], enable=False)),
+    names.SERVO_CLEAR_ERRORS: (ClearServoErrors, lambda: ClearServoErrors.Request(ids=[])),
+    names.BOARD_SET_OUTPUTS: (
+        SetBoardOutputs,
+        lambda: SetBoardOutputs.Request(
+            mask=BoardState.DO_POWER_CUT, values=BoardState.DO_POWER_CUT
+        ),
+    ),
+    names.BOARD_HIBERNATE: (Hibernate, lambda: Hibernate.Request(shutdown_s=1.0)),
+}
+#: The node that stands in for the hardware, by profile: it counts the refused streams.
+HARDWARE = {"sim": ("sim_node",), "sim-wire": ("servo_driver", "board_link")}
 
 
 def spin_until(ex: SingleThreadedExecutor, done: Callable[[], bool], timeout_s: float) -> bool:
@@ -92,7 +111,7 @@ def spin_until(ex: SingleThreadedExecutor, done: Callable[[], bool], timeout_s: 
 class Stranger:
     """The hostile participant: its own rclpy context on the stack's domain."""
 
-    def __init__(self, context: Context, keys: Path) -> None:
+    def __init__(self, context: Context, keys: Path, drivers: bool = False) -> None:
         self.node = Node("stranger", context=context)
         self.ex = SingleThreadedExecutor(context=context)
         self.ex.add_node(self.node)
@@ -131,6 +150,10 @@ class Stranger:
             name: n.create_client(srv, names.CYCLE_SERVICES[name]) for name, srv in SERVICES.items()
         }
         self.live = n.create_client(SetLiveParameters, f"cycle/{names.SET_LIVE_PARAMETERS}")
+        self.drivers = {
+            name: n.create_client(srv, name)
+            for name, (srv, _request) in (DRIVER_SERVICES.items() if drivers else ())
+        }
         self.hop = ActionClient(n, Hop, names.HOP_ACTION)
         operator = load_key(keys / "operator.yaml")
         node_key = load_key(keys / "cycle.yaml")  # what a stream's receiver accepts
@@ -213,6 +236,12 @@ class Stranger:
             )
             if answer.error_code != ErrorCode.UNAUTHORIZED or check not in answer.error_msg:
                 wrong.append(f"{attack} set_live_parameters: {answer.error_msg}")
+            for name, (_srv, request) in DRIVER_SERVICES.items():
+                if name not in self.drivers:
+                    continue
+                answer = self.call(self.drivers[name], self.signed(signer, name, request()))
+                if answer.error_code != ErrorCode.UNAUTHORIZED or check not in answer.error_msg:
+                    wrong.append(f"{attack} {name}: {answer.error_code} {answer.error_msg}")
             goal = self.signed(signer, names.HOP_ACTION, Hop.Goal(heading=0.0, charge_level=1.0))
             result = self.goal(goal)
             if result.error_code != ErrorCode.UNAUTHORIZED or check not in result.error_msg:
@@ -293,8 +322,13 @@ def hopper(env: dict[str, str], *args: str) -> tuple[int, dict[str, Any]]:
     return out.returncode, json.loads(lines[-1])
 
 
-@pytest.fixture
-def stack(tmp_path: Path) -> Iterator[tuple[dict[str, str], Path, Path]]:
+@pytest.fixture(params=["sim", "sim-wire"])
+def stack(
+    request: pytest.FixtureRequest, tmp_path: Path
+) -> Iterator[tuple[dict[str, str], Path, Path, str]]:
+    """The stack without a mission on ``sim`` (the simulator stands in for the drivers) or on
+    ``sim-wire`` (the real servo driver and board link, the world behind ptys)."""
+    profile = str(request.param)
     keys = tmp_path / "keys"
     provision_dev(keys, time.time(), secrets.token_bytes)
     table = KeyStore.load(keys / "table.yaml")
@@ -315,10 +349,9 @@ def stack(tmp_path: Path) -> Iterator[tuple[dict[str, str], Path, Path]]:
             "-m",
             "hopper_bringup.launcher",
             "--profile",
-            "sim",
+            profile,
             "--no-mission",
-            "-p",
-            "sim_node.time_scale:=4",
+            *(["-p", "sim_node.time_scale:=4"] if profile == "sim" else []),
             "-p",
             f"recorder.output_dir:={tmp_path / 'bag'}",
         ],
@@ -328,7 +361,7 @@ def stack(tmp_path: Path) -> Iterator[tuple[dict[str, str], Path, Path]]:
         env=env,
     )
     try:
-        yield env, keys, log_path
+        yield env, keys, log_path, profile
     finally:
         proc.send_signal(signal.SIGINT)
         try:
@@ -342,15 +375,15 @@ def stack(tmp_path: Path) -> Iterator[tuple[dict[str, str], Path, Path]]:
 
 @pytest.mark.timeout(900)
 def test_a_stranger_moves_nothing_and_the_operator_hops(
-    stack: tuple[dict[str, str], Path, Path], monkeypatch: pytest.MonkeyPatch
+    stack: tuple[dict[str, str], Path, Path, str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    env, keys, log_path = stack
+    env, keys, log_path, profile = stack
     monkeypatch.setenv("ROS_DOMAIN_ID", env["ROS_DOMAIN_ID"])
     import rclpy
 
     context = Context()
     rclpy.init(context=context)
-    stranger = Stranger(context, keys)
+    stranger = Stranger(context, keys, drivers=profile == "sim-wire")
     operator = Signer(
         load_key(keys / "operator.yaml"),
         CounterReserve(keys / "operator.yaml.next.json", block=1),
@@ -385,16 +418,18 @@ def test_a_stranger_moves_nothing_and_the_operator_hops(
         # every refusal counted where it arrived (diagnostics, 1 Hz). The cycle's servo/commands
         # a stranger captured are seconds old when sent again (the cycle sends on a change): the
         # sim refuses them on their stamp before their counter is looked at.
+        hardware = HARDWARE[profile]
+
         def counted() -> bool:
-            cycle, sim = stranger.refusals("cycle"), stranger.refusals("sim_node")
+            cycle = stranger.refusals("cycle")
             checks = ("malformed", "unknown key", "bad mac", "revoked key", "stamp")
             return all(cycle.get(c, 0) > 0 for c in (*checks, "replay")) and all(
-                sim.get(c, 0) > 0 for c in checks
+                stranger.refusals(n).get(c, 0) > 0 for n in hardware for c in checks
             )
 
         assert stranger.spin(counted, 10.0), (
             json.dumps(stranger.refusals("cycle")),
-            json.dumps(stranger.refusals("sim_node")),
+            *(json.dumps(stranger.refusals(n)) for n in hardware),
         )
         # the authorised operator notices nothing but the key: the hop from the held charge
         rc, res = hopper(env, "hop", "--heading", "0", "--charge", "0.5")
