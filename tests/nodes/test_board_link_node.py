@@ -187,14 +187,28 @@ def test_yaml_keys_are_declared_parameters() -> None:
 
 
 # ----- hardware worker thread (STYLE 11) ------------------------------------------------------
-def test_set_outputs_waits_bounded_and_other_callbacks_run(
-    rig: Any, ros_context: Any, emulator: PtyServer
-) -> None:
-    import time
+@pytest.fixture
+def slow_ack_rig(
+    ros_context: Any, executor: Any, emulator: PtyServer
+) -> Iterator[tuple[BoardLinkNode, Any, Node]]:
+    """ACKs awaited 0.5 s each (the wait for a hung firmware's is (3 + 1.5) x 0.5 s) on a link
+    that calls the board silent only after 10 s: a starved test process can neither see the
+    wait end before it looks nor have the silence's handshake cut it short (a CI run did)."""
+    yield from _rig(
+        ros_context,
+        executor,
+        emulator,
+        Parameter("ack_timeout_s", value=0.5),
+        Parameter("link_timeout_s", value=10.0),
+    )
 
+
+def test_set_outputs_waits_bounded_and_other_callbacks_run(
+    slow_ack_rig: Any, ros_context: Any, emulator: PtyServer
+) -> None:
     from rcl_interfaces.srv import ListParameters
 
-    _node, executor, probe = rig
+    node, executor, probe = slow_ack_rig
     client_node = Node("board_slow_client", context=ros_context)
     executor.add_node(client_node)
     try:
@@ -205,17 +219,18 @@ def test_set_outputs_waits_bounded_and_other_callbacks_run(
         )
         with emulator.locked() as board:
             board.faults.mute = True  # firmware hung: no ACK will ever come
-        t0 = time.monotonic()
         n0 = len(probe.states)
         fut = cli.call_async(sign(SetBoardOutputs.Request(mask=1, values=1), cli.srv_name))
         spin_until(executor, lambda: False, 0.03)
         quick = get_state.call_async(ListParameters.Request())
-        assert spin_until(executor, quick.done, 0.15) and not fut.done()
-        assert spin_until(executor, fut.done, 1.0)
-        waited = time.monotonic() - t0
+        # Another service answers while the ACK is awaited (the wait is on the worker thread).
+        assert spin_until(executor, quick.done, 2.0) and not fut.done()
+        assert spin_until(executor, fut.done, 10.0)
+        # Bounded by the retry budget, not by the caller: every try made, then TIMEOUT.
         assert fut.result().error_code == ErrorCode.TIMEOUT, fut.result().error_msg
-        assert "ACK" in fut.result().error_msg
-        assert waited < (3 + 1.5) * 0.05 + 0.1 + 0.1, waited
+        tries = int(node.get_parameter("retries").value) + 1
+        assert "no ACK for command" in fut.result().error_msg
+        assert f"after {tries} tries" in fut.result().error_msg
         assert len(probe.states) - n0 >= 2, "board/state stopped while the service waited"
     finally:
         client_node.destroy_node()
