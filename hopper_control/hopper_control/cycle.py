@@ -100,6 +100,8 @@ class CycleNode(Node):
         self._waiters: dict[int, Signal[Outcome]] = {}  # run id -> its Outcome, once in
         self._wake = coro.Broadcast()  # at a phase change, an outcome and at 2 Hz
         self._steps = StepDriver(self._begin, self._t, self._wake)
+        if (reach := self.supervisor.reach_call()) is not None:
+            self._steps.learn(reach, self.supervisor.reach_known)
         self._auth = NodeAuth(self, signs=True, on_refusal=self._auth_refused)
 
         self.subscribe(BoardState, names.BOARD_STATE, self._on_board)

@@ -50,6 +50,12 @@ float64 heading                # rad, yaw of the robot in the map frame, counter
 float64 heading_reach_min      # rad, lowest heading the steering servo can turn the robot to
                                # from where it stands now (unwrapped about heading; NaN unknown)
 float64 heading_reach_max      # rad, highest such heading (a hop goal outside is refused)
+float64 range_reach_min        # m, shortest distance a TARGET_RANGE hop goal can ask for (the
+                               # stand point after the landing's tumble and righting, or the COM
+                               # range without the landing model: Hop.action `range`); NaN until
+                               # the cycle knows it (its first range plan, or a kept rest table)
+float64 range_reach_max        # m, longest such distance (inside the interval the rest planner
+                               # may still refuse a gap between its smooth branches, with words)
 uint32 hop_count               # hops since start
 uint16 fault_code              # FAULT_*
 string fault_text              # human-readable fault, empty when none

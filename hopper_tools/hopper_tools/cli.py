@@ -547,11 +547,39 @@ def cmd_hop(c: OperatorClient, out: Out, args: argparse.Namespace) -> int:
     return int(result.error_code)
 
 
+def _hop_reach(c: OperatorClient, args: argparse.Namespace) -> tuple[float, float]:
+    """The (shortest, longest) hop to plan: ``--shortest``/``--longest``, else what the robot
+    says a range hop reaches (hopper/state's range_reach_*; at its first start on a machine
+    the cycle learns it in 5-10 s, waited for up to ``--op-timeout``)."""
+
+    def known() -> tuple[float, float] | None:
+        s = c.latest.get("state")
+        if s is None or not (math.isfinite(s.range_reach_min) and math.isfinite(s.range_reach_max)):
+            return None
+        return float(s.range_reach_min), float(s.range_reach_max)
+
+    if args.shortest is None or args.longest is None:
+        if not c.spin_until(lambda: known() is not None, args.op_timeout):
+            raise UnavailableError(
+                f"the robot did not say how far a hop reaches within {args.op_timeout:.0f} s "
+                "(hopper/state range_reach_*): give --shortest and --longest"
+            )
+    reach = known() or (math.nan, math.nan)
+    shortest = reach[0] if args.shortest is None else args.shortest
+    longest = reach[1] if args.longest is None else args.longest
+    return shortest, longest
+
+
 def cmd_goto(c: OperatorClient, out: Out, args: argparse.Namespace) -> int:
     """Plan hops along the bearing (core: plan_hops), fly one, re-plan from the odometry."""
     c.watch("state", HopperState, names.HOPPER_STATE)
     c.watch("pose", Odometry, names.ODOM)
-    shortest, longest = args.shortest, args.longest
+    try:
+        shortest, longest = _hop_reach(c, args)
+    except UnavailableError as e:
+        code = ErrorCode.TIMEOUT
+        out.answer({"error_code": code, "error_msg": str(e), "hops": []}, f"goto: {e}")
+        return int(code)
     flown: list[dict[str, Any]] = []
     for _ in range(args.max_hops + 1):
         c.latest.pop("state", None)
@@ -589,7 +617,7 @@ def cmd_goto(c: OperatorClient, out: Out, args: argparse.Namespace) -> int:
             f"goto: {len(plan)} hop(s) to go; next {step.distance_m:.2f} m at "
             f"{math.degrees(step.heading_rad):.0f} deg"
         )
-        # The odometry steps by the COM range: each planned step is asked for as that range.
+        # Each planned step is asked for as the range the odometry steps by (Hop.action).
         result = _fly(c, step.heading_rad, None, step.distance_m, args.op_timeout)
         data = hop_data(result)
         flown.append(data)
@@ -713,14 +741,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g = p.add_mutually_exclusive_group()
     g.add_argument("--charge", type=float, help="0..1 (default 1)")
-    g.add_argument("--range", type=float, help="m of COM range; the model gives the charge")
+    g.add_argument(
+        "--range",
+        type=float,
+        help="m the hop moves the robot (Hop.action range); the model gives the charge",
+    )
     p.add_argument("--override-energy", action="store_true", help=OVERRIDE_HELP)
     p = sub.add_parser("goto", help="hop to a point of the odom frame")
     p.add_argument("x", type=float, help="m")
     p.add_argument("y", type=float, help="m")
     p.add_argument("--within", type=float, default=0.15, help="arrived within this, m")
-    p.add_argument("--shortest", type=float, default=0.3, help="shortest hop to plan, m")
-    p.add_argument("--longest", type=float, default=0.85, help="longest hop to plan, m")
+    p.add_argument(
+        "--shortest", type=float, help="shortest hop to plan, m (default: the robot's reach)"
+    )
+    p.add_argument(
+        "--longest", type=float, help="longest hop to plan, m (default: the robot's reach)"
+    )
     p.add_argument("--max-hops", type=int, default=20)
     for name in ("release", "abort", "discharge", "self-right", "reset"):
         sub.add_parser(name, help=f"the cycle's {name} service")

@@ -46,7 +46,7 @@ class _Predictor:
 class _Rig:
     """World and supervisor on one manual clock, both with the landing model on."""
 
-    def __init__(self) -> None:
+    def __init__(self, **config: Any) -> None:
         t = table(stroke_s=2.0)
         self.servos = StandInServos(t)
         self.world = HopperWorld(
@@ -54,7 +54,7 @@ class _Rig:
         )
         hopper = load_params()
         self.sup = CycleSupervisor(
-            SupervisorConfig(odometry_from_rest=True),
+            SupervisorConfig(odometry_from_rest=True, **config),
             CycleConfig.from_table(t, nut_stroke_m(hopper)),
             t,
             hopper,
@@ -82,9 +82,10 @@ class _Rig:
         self.steady += DT
 
     def hop(self, charge: float, limit_s: float = 120.0) -> Outcome:
+        ready_by = self.world.time_s + 30.0
         while self.sup.ctl.phase is not Phase.IDLE:
             self.tick()
-            assert self.world.time_s < 10.0, "never ready"
+            assert self.world.time_s < ready_by, "never ready"
         begun = self.sup.begin(Operation.HOP, self.t(), charge_level=charge, heading_rad=0.0)
         assert begun.ok, begun
         while not any(o.run_id == begun.run_id for o in self.outcomes):
@@ -118,10 +119,11 @@ def test_the_cycle_rights_the_robot_when_the_mechanics_have_rolled_it() -> None:
 def test_a_pose_the_model_cannot_right_is_a_fault_with_what_the_sensors_said() -> None:
     """Charge 0.3 rests on its back where the arm's range cannot roll it (the model's own
     answer): the arm reaches the end of its sweep, the tilt switch stays off, and the cycle
-    faults FAULT_SELF_RIGHTING with that text at once, not at the righting timeout."""
+    faults FAULT_SELF_RIGHTING with that text at once, not at the righting timeout (with
+    refuse_unrightable off: on, the release is refused, the next test)."""
     plan = hop_result(0.3).rest
     assert plan is not None and plan.righting is not None and not plan.righting.success
-    rig = _Rig()
+    rig = _Rig(refuse_unrightable=False)
     outcome = rig.hop(0.3)
     assert outcome.code is ErrorCode.HARDWARE_FAULT, outcome
     assert rig.sup.ctl.fault_code is FaultCode.SELF_RIGHTING
@@ -136,3 +138,27 @@ def test_a_pose_the_model_cannot_right_is_a_fault_with_what_the_sensors_said() -
     assert plan.pose is RestPose.ON_BACK and r.landed_pose is LandedPose.FALLEN
     assert not r.righted
     assert (r.x_m, r.y_m) == pytest.approx((rig.world.x_m, rig.world.y_m), abs=1e-9)
+
+
+def test_a_hop_the_model_says_cannot_be_righted_is_not_released_and_the_spring_stays_held() -> None:
+    """The same charge 0.3 with refuse_unrightable (the default): the prediction comes in
+    before the pawl trips, says the arm could not right the rest, and the hop ends
+    INVALID_ARGUMENT with the model's reason; the robot never left the ground, the spring is
+    held and a hop the arm can right goes on from there."""
+    assert SupervisorConfig().refuse_unrightable
+    plan = hop_result(0.3).rest
+    assert plan is not None and plan.righting is not None and not plan.righting.success
+    rig = _Rig()
+    outcome = rig.hop(0.3)
+    assert outcome.code is ErrorCode.INVALID_ARGUMENT, outcome
+    assert "hop at charge 0.300 not released" in outcome.message
+    assert f"would rest on back {plan.rest_x_m:.2f} m ahead" in outcome.message
+    assert plan.righting.reason in outcome.message
+    assert rig.sup.ctl.phase is Phase.LOCKED and rig.world.upright
+    assert rig.sup.hop_count == 0 and rig.world.x_m == pytest.approx(0.0, abs=1e-9)
+    assert rig.entered_righting_s is None
+    begun = rig.sup.begin(Operation.DISCHARGE, rig.t())
+    assert begun.ok, begun
+    outcome = rig.hop(1.0)  # discharged, then charged again to a level the arm can right
+    assert outcome.code is ErrorCode.NONE, outcome
+    assert rig.sup.hop_count == 1 and rig.world.upright

@@ -17,7 +17,7 @@ from typing import Any
 import pytest
 from _world_helpers import hop_result, predict, table
 
-from hopper_core.cycle import CycleConfig, ErrorCode, FaultCode, Operation, Phase
+from hopper_core.cycle import CycleConfig, ErrorCode, FaultCode, Operation, Phase, requests
 from hopper_core.cycle.observe import LandedPose
 from hopper_core.cycle.persist import CycleRecord
 from hopper_core.cycle.supervisor import (
@@ -29,6 +29,7 @@ from hopper_core.cycle.supervisor import (
     StepKind,
     SupervisorConfig,
 )
+from hopper_core.dynamics import rest_plan
 from hopper_core.params import HopperParams, load_params
 from hopper_core.power.spring import SpringEnergyCurve
 from hopper_core.robot import STALL_TORQUE_NM, ServoSetpoint, ServoTable
@@ -293,8 +294,8 @@ def test_a_cancel_in_charge_holds_the_spring_and_says_so() -> None:
 
 def test_a_cancel_during_the_jump_is_refused() -> None:
     rig = Rig().ready()
-    rig.sup.hop_goal(0.0, 0, 0.4, math.nan, rig.t())
-    rig.begin(Operation.HOP, charge_level=0.4, heading_rad=0.0)
+    rig.sup.hop_goal(0.0, 0, 0.5, math.nan, rig.t())
+    rig.begin(Operation.HOP, charge_level=0.5, heading_rad=0.0)
     rig.run_until(lambda: rig.sup.ctl.phase is Phase.FLIGHT, 60.0)
     assert not rig.sup.cancel_goal(rig.t())
     rig.apply()
@@ -302,9 +303,32 @@ def test_a_cancel_during_the_jump_is_refused() -> None:
 
 
 def test_a_hop_by_range_plans_the_charge_first() -> None:
+    """With the landing model (the default) the range is where the robot stands again: the
+    odometry and the world both end about 1.10 m ahead. The planner's charge stands it there to
+    5 mm; the screw stops within the charge tolerance of it, and there the stand point moves
+    some 1.7 m per unit of charge: the model's stand point for the charge flown is exact."""
     rig = Rig().ready()
-    run = rig.sup.hop_goal(0.0, 1, math.nan, 0.5, rig.t())
+    run = rig.sup.hop_goal(0.0, 1, math.nan, 1.1, rig.t())
     assert run.first().kind is StepKind.PLAN
+    fn, *_args = run.plan_call()
+    assert fn is rest_plan.plan_rest
+    done = rig.goal(run)
+    assert done.result is not None and done.result.error_code == ErrorCode.NONE
+    r = done.result
+    assert r.prediction is not None
+    rest = r.prediction.result.rest
+    assert rest is not None and rest.righting is not None and rest.righting.success
+    assert r.x_m == pytest.approx(rest.rest_x_m + rest.righting.com_shift_m, abs=1e-9)
+    assert rig.world.x_m == pytest.approx(r.x_m, abs=1e-9)
+    assert r.x_m == pytest.approx(1.1, abs=1.7 * requests.CHARGE_TOLERANCE + 0.005)
+    assert rig.sup.reachable_range == pytest.approx((0.995, 1.359), abs=1e-3)
+
+
+def test_a_hop_by_com_range_without_the_landing_model() -> None:
+    rig = Rig(odometry_from_rest=False).ready()
+    run = rig.sup.hop_goal(0.0, 1, math.nan, 0.5, rig.t())
+    fn, *_args = run.plan_call()
+    assert fn is requests.plan_range
     done = rig.goal(run)
     assert done.result is not None and done.result.error_code == ErrorCode.NONE
     assert done.result.com_range_m == pytest.approx(0.5, abs=0.02)
@@ -578,10 +602,10 @@ def test_the_world_and_the_odometry_agree_on_the_landing_model_by_default() -> N
 
 def test_a_goal_cancelled_while_its_charge_is_planned_ends_aborted_before_anything_moves() -> None:
     rig = Rig().ready()
-    run = rig.sup.hop_goal(0.0, 1, math.nan, 0.5, rig.t())
+    run = rig.sup.hop_goal(0.0, 1, math.nan, 1.1, rig.t())
     assert run.first().kind is StepKind.PLAN
     fn, *args = run.plan_call()
-    assert args[1] == 0.5  # the goal's range, planned with the supervisor's world
+    assert args[1] == 1.1  # the goal's range, planned with the supervisor's world
     assert run.planned(fn(*args), rig.t()).operation is Operation.HOP
     done = run.proceed(True, rig.t())
     assert done.kind is StepKind.DONE and done.result is not None

@@ -47,7 +47,29 @@ def test_plan_arrived_and_out_of_reach() -> None:
     with pytest.raises(CommandError, match="outside the steering reach"):
         plan_hops(Pose2D(), (-2.0, 0.0), (-1.2, 1.2), (0.3, 1.0))
     with pytest.raises(CommandError, match="nearer than the shortest hop"):
-        plan_hops(Pose2D(), (0.2, 0.0), (-1.2, 1.2), (0.3, 1.0))
+        plan_hops(Pose2D(), (0.15, 0.0), (-1.2, 1.2), (0.3, 1.0))
+    # Nearer than the shortest hop, but that hop lands within arrive_within_m of it.
+    assert [h.distance_m for h in plan_hops(Pose2D(), (0.25, 0.0), (-1.2, 1.2), (0.3, 1.0))] == [
+        0.3
+    ]
+
+
+def test_a_short_reach_plans_hops_that_add_up_or_says_which_totals_it_reaches() -> None:
+    """The landing model's reach (stand points 0.995-1.359 m on Earth, the packaged file):
+    2.1 m is two hops of 1.05 m, not 1.359 and a remainder no hop flies; 1.6 m lies between
+    what one hop and two hops reach and is refused with both intervals."""
+    reach = (0.995, 1.359)
+    plan = plan_hops(Pose2D(), (2.1, 0.0), (-1.2, 1.2), reach)
+    assert [round(h.distance_m, 9) for h in plan] == [1.05, 1.05]
+    plan = plan_hops(Pose2D(), (1.3, 0.0), (-1.2, 1.2), reach)
+    assert [h.distance_m for h in plan] == [1.3]
+    plan = plan_hops(Pose2D(), (4.5, 0.0), (-1.2, 1.2), reach)
+    assert len(plan) == 4 and all(reach[0] <= h.distance_m <= reach[1] for h in plan)
+    assert sum(h.distance_m for h in plan) == pytest.approx(4.5)
+    with pytest.raises(CommandError, match=r"1\.60 m away.*0\.99-1\.36, 1\.99-2\.72 m"):
+        plan_hops(Pose2D(), (1.6, 0.0), (-1.2, 1.2), reach)
+    # 1.40 m: one longest hop leaves 0.04 m, within arrive_within_m.
+    assert [h.distance_m for h in plan_hops(Pose2D(), (1.4, 0.0), (-1.2, 1.2), reach)] == [1.359]
 
 
 def test_a_hop_of_unknown_distance_makes_the_position_unknown_not_stale() -> None:

@@ -8,11 +8,14 @@ import math
 import pickle
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from _dynamics_helpers import paper_hop, params
 
 from hopper_core.dynamics import GRAVITY
+from hopper_core.cycle.requests import RequestRefusedError
+from hopper_core.dynamics import rest_plan
 from hopper_core.dynamics.rest_plan import (
     MAX_SLOPE_M,
     RestPoint,
@@ -23,6 +26,7 @@ from hopper_core.dynamics.rest_plan import (
     rest_table,
 )
 from hopper_core.dynamics.result import RestPose
+from hopper_core.cycle.machine import ErrorCode
 from hopper_core.errors import ConfigError
 
 G = GRAVITY["earth"]
@@ -107,6 +111,10 @@ def test_a_rest_out_of_reach_or_in_a_gap_is_refused_with_its_reason() -> None:
     assert gapped.branches() == [(0, 1), (2, 3)] and gapped.reachable() == (0.5, 1.3)
     gap = plan_rest_point(params(), 0.75, G, MU_S, MU_D, table=gapped)
     assert math.isnan(gap.charge) and "smooth branch" in gap.refusal
+    # The cycle's planner raises it, words and all (a refusal, not a NaN charge to hop).
+    with pytest.raises(RequestRefusedError, match="smooth branch") as refused:
+        plan_rest(params(), 0.75, G, MU_S, MU_D, table=gapped)
+    assert refused.value.code == ErrorCode.INVALID_ARGUMENT
     with pytest.raises(ConfigError, match="positive"):
         plan_rest_point(params(), -1.0, G, MU_S, MU_D, table=table)
     with pytest.raises(ConfigError, match="grid"):
@@ -121,3 +129,32 @@ def test_the_planner_imports_without_the_model() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False False"
+
+
+def test_a_table_kept_on_disk_is_read_back_and_only_for_the_same_inputs_and_model(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    kw = {"low_charge": 0.85, "step": 0.05}
+    rest_plan.clear_rest_tables()  # this process's copy: the disk is what is tested
+    built = rest_table(params(), G, MU_S, MU_D, cache_dir=tmp_path, **kw)
+    (kept,) = tmp_path.glob("rest-*.json")
+    rest_plan.clear_rest_tables()
+
+    def no_model(*_a: object) -> RestPoint:
+        raise AssertionError("the model ran: the kept table was not used")
+
+    monkeypatch.setattr(rest_plan, "predict_rest", no_model)
+    read = rest_table(params(), G, MU_S, MU_D, cache_dir=tmp_path, **kw)
+    assert [repr(p) for p in read.points] == [repr(p) for p in built.points]
+    assert read.reachable() == built.reachable() and read.branches() == built.branches()
+    assert rest_plan.cached_rest_table(params(), G, MU_S, MU_D, tmp_path, **kw) is not None
+    # Another gravity, another model version, a damaged file: not this table.
+    assert rest_plan.cached_rest_table(params(), 1.62, MU_S, MU_D, tmp_path, **kw) is None
+    with monkeypatch.context() as m:
+        m.setattr(rest_plan, "_model_digest", lambda: "an edited landing model")
+        assert rest_plan.cached_rest_table(params(), G, MU_S, MU_D, tmp_path, **kw) is None
+    kept.write_text('{"points": [')
+    assert rest_plan.cached_rest_table(params(), G, MU_S, MU_D, tmp_path, **kw) is None
+    rest_plan.clear_rest_tables()
+    with pytest.raises(AssertionError, match="the model ran"):
+        rest_table(params(), G, MU_S, MU_D, cache_dir=tmp_path, **kw)

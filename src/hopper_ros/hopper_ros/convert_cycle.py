@@ -68,6 +68,8 @@ def hopper_state(s: StateView, stamp: Any) -> HopperState:
         hop_count=s.hop_count,
         heading_reach_min=s.reach[0],
         heading_reach_max=s.reach[1],
+        range_reach_min=s.range_reach[0],
+        range_reach_max=s.range_reach[1],
         fault_code=s.fault_code,
         fault_text=s.status,  # in UNKNOWN (no fault): what start-up waits for
     )

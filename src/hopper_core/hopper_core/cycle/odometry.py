@@ -126,9 +126,9 @@ def plan_hops(  # noqa: PLR0917
 
     ``reach`` is the heading interval the steering reaches (rad, unwrapped about the current
     yaw); the bearing must lie inside it (CommandError with the interval otherwise).
-    ``distances_m`` is the (shortest, longest) landing distance a hop can fly. Empty when the
-    goal is within ``arrive_within_m``; a remainder shorter than the shortest hop and farther
-    than ``arrive_within_m`` is refused (the robot would overshoot).
+    ``distances_m`` is the (shortest, longest) distance a hop can move the robot (what a range
+    hop goal asks for). Empty when the goal is within ``arrive_within_m``; a goal no number of
+    hops reaches within ``arrive_within_m`` is refused with the distances they add up to.
     """
     if not (math.isfinite(pose.x_m) and math.isfinite(pose.y_m)):
         raise CommandError(
@@ -154,22 +154,44 @@ def plan_hops(  # noqa: PLR0917
     shortest, longest = distances_m
     if not 0.0 < shortest <= longest:
         raise CommandError(f"hop distances must satisfy 0 < shortest <= longest, got {distances_m}")
+    return [
+        PlannedHop(heading, d)
+        for d in _hop_distances(remaining, shortest, longest, arrive_within_m, max_hops)
+    ]
+
+
+def _hop_distances(  # noqa: PLR0917
+    remaining: float, shortest: float, longest: float, within: float, max_hops: int
+) -> list[float]:
+    """Full hops, the last one shortened; a remainder below the shortest hop is shared with
+    the hops before it. Where no number of hops adds up to ``remaining`` (a short reach,
+    ``shortest`` > ``longest`` / 2: the landing model's), the nearest total within ``within``
+    is flown, or the goal is refused with the distances that can be reached."""
     full = math.floor(remaining / longest)
     rest = remaining - full * longest
-    hops = [PlannedHop(heading, longest)] * full
-    if rest > arrive_within_m:
-        if rest < shortest:
-            if not hops:
+    if rest <= within:
+        hops = [longest] * full
+    elif rest >= shortest:
+        hops = [longest] * full + [rest]
+    else:
+        n = full + 1  # the fewest hops that can cover it: share it out evenly if they can
+        if n * shortest <= remaining:
+            hops = [remaining / n] * n
+        elif n * shortest - remaining <= within:
+            hops = [shortest] * n  # overshoots by at most `within`
+        else:
+            reach = ", ".join(
+                f"{k * shortest:.2f}-{k * longest:.2f}" for k in range(1, max(full, 1) + 2)
+            )
+            if not full:
                 raise CommandError(
                     f"the goal is {remaining:.2f} m away, nearer than the shortest hop "
                     f"({shortest:.2f} m)"
                 )
-            # Split the last full hop and the remainder into two hops the robot can fly.
-            hops.pop()
-            both = longest + rest
-            hops += [PlannedHop(heading, both / 2)] * 2
-        else:
-            hops.append(PlannedHop(heading, rest))
+            raise CommandError(
+                f"the goal is {remaining:.2f} m away: hops of {shortest:.2f}-{longest:.2f} m "
+                f"add up to {reach} m, none within {within:.2f} m of it"
+            )
     if len(hops) > max_hops:
         raise CommandError(f"the goal needs {len(hops)} hops, more than {max_hops}")
     return hops

@@ -30,6 +30,7 @@ What it owns, each rule written once:
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable
 from concurrent.futures import Future
 from dataclasses import dataclass, field, fields, replace
@@ -62,6 +63,7 @@ from hopper_core.cycle.persist import (
     load as load_record,
 )
 from hopper_core.cycle.startup import StartupGate, StartupState, waiting_for
+from hopper_core.dynamics import rest_plan
 from hopper_core.dynamics.result import HopResult, ballistic
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import HopperParams, load_params, nut_stroke_m
@@ -175,11 +177,28 @@ class SupervisorConfig:
         3600.0,
     )
     odometry_from_rest: bool = param(
-        False,
+        True,
         "",
-        "the odometry steps to where the landing model predicts the robot rests (and by its "
-        "righting's roll); off: by the predicted COM range. Must agree with the world's "
-        "tumble_to_rest in a simulator",
+        "the landing model moves the robot: the odometry steps to where it predicts the robot "
+        "rests (and by its righting's roll), and a range hop goal asks for that stand point "
+        "(dynamics.rest_plan); off: both by the predicted COM range. Must agree with the "
+        "world's tumble_to_rest in a simulator",
+    )
+    rest_table_dir: str = param(
+        "~/.cache/hopper/rest-tables",
+        "",
+        "where the landing model's table of rest points over the charges (what a range hop "
+        "is planned by with odometry_from_rest) is kept between runs, one file per parameter "
+        "file, gravity, friction and model version; empty: not kept (each plan builds it, "
+        "5-10 s in the planning child)",
+    )
+    refuse_unrightable: bool = param(
+        True,
+        "",
+        "refuse to trip the pawl when the takeoff prediction says the robot would come to "
+        "rest in a pose its righting arm cannot right (the model's reason in the refusal; the "
+        "spring stays locked: discharge it, or hop another charge); off: release it, and the "
+        "righting's failure is a fault after the landing",
     )
     observed_resolution_s: float = param(
         0.1,
@@ -329,6 +348,7 @@ class StateView:
     heading_rad: float
     hop_count: int
     reach: tuple[float, float]
+    range_reach: tuple[float, float]
     fault_code: int
     status: str
 
@@ -449,7 +469,44 @@ class CycleSupervisor:
         self.odometry = HopOdometry()
         self._odometry_hop = 0  # the hop the odometry's position was last moved for
         self.goal_active = False  # a hop goal drives the cycle (the node's action)
+        # The distances a range hop can ask for (m): the COM ranges, or with odometry_from_rest
+        # the stand points of the rest table (known at start when a table is kept on disk).
         self.reachable_range: tuple[float, float] | None = None
+        self.rest_table_dir = os.path.expanduser(config.rest_table_dir) or None
+        if config.odometry_from_rest and self.rest_table_dir is not None:
+            kept = rest_plan.cached_rest_table(
+                self.hopper, config.gravity_mps2, config.mu_s, config.mu_d, self.rest_table_dir
+            )
+            if kept is not None and not math.isnan(kept.reachable()[0]):
+                self.reachable_range = kept.reachable()
+
+    def reach_call(self) -> tuple[Any, ...] | None:
+        """The rest planner's reach to learn at start, ``fn(*args)`` for a child process (its
+        answer to :meth:`reach_known`); None when it is known already (a kept table) or range
+        hops are planned by the COM range (learnt with the first plan)."""
+        c = self.config
+        if self.reachable_range is not None or not c.odometry_from_rest:
+            return None
+        return (
+            rest_plan.rest_reach,
+            self.hopper,
+            c.gravity_mps2,
+            c.mu_s,
+            c.mu_d,
+            self.rest_table_dir,
+        )
+
+    def reach_known(self, answer: object) -> None:
+        """The child's answer to :meth:`reach_call`: an interval, or the exception it raised
+        (logged; the first range plan learns it instead)."""
+        if isinstance(answer, BaseException):
+            self._log("warn", f"rest planner's reach not learnt: {type(answer).__name__}: {answer}")
+            return
+        if not isinstance(answer, tuple) or len(answer) != 2:  # noqa: PLR2004 - an interval
+            return
+        lo, hi = float(answer[0]), float(answer[1])
+        if self.reachable_range is None and math.isfinite(lo) and math.isfinite(hi):
+            self.reachable_range = (lo, hi)
 
     # ----- effects --------------------------------------------------------------------------
     def take_effects(self) -> Effects:
@@ -992,12 +1049,18 @@ class CycleSupervisor:
         try:
             result = future.result()
             if ctl.awaiting_prediction:
+                unrightable = self._unrightable(result)
+                if unrightable:
+                    self.refuse(t, unrightable, ErrorCode.INVALID_ARGUMENT)
+                    if sensors is not None:
+                        ctl.abort(sensors, unrightable, ErrorCode.INVALID_ARGUMENT)
                 rest = result.rest
                 roll = math.nan  # no landing model: only the timeout judges a righting
                 if rest is not None and rest.righting is not None:
                     # A pose the model says the arm cannot right: 0, fault once it is out.
                     roll = rest.righting.duration_s if rest.righting.success else 0.0
-                ctl.set_prediction(ballistic_flight_time_s(result), roll)
+                if not unrightable:
+                    ctl.set_prediction(ballistic_flight_time_s(result), roll)
         except Exception as e:
             self.refuse(t, f"takeoff prediction failed: {type(e).__name__}: {e}")
             if sensors is not None:
@@ -1019,6 +1082,23 @@ class CycleSupervisor:
             apex_m=result.apex_m,
         )
         self._event(t, "energy", self.hop_count + 1, spring_j=result.spring_energy_j)
+
+    def _unrightable(self, result: HopResult) -> str:
+        """The refusal of a release whose predicted rest the arm cannot right ('' = release);
+        only with ``refuse_unrightable`` and a landing model that found a rest."""
+        rest = result.rest
+        if not self.config.refuse_unrightable or rest is None or not rest.at_rest:
+            return ""
+        r = rest.righting
+        if rest.upright or (r is not None and r.success):
+            return ""
+        why = r.reason if r is not None and r.reason else "the model has no righting for it"
+        return (
+            f"hop at charge {result.charge:.3f} not released: the landing model says the robot "
+            f"would rest {rest.pose.value.replace('_', ' ')} {rest.rest_x_m:.2f} m ahead, and "
+            f"its righting arm cannot right it ({why}); the spring stays locked: discharge it "
+            "or hop another charge"
+        )
 
     def _prediction_timed_out(self, t: Clocks, waited_s: float) -> None:
         """The model's child did not answer in time (a hung or starved process): it is killed
@@ -1294,6 +1374,7 @@ class CycleSupervisor:
             heading_rad=ctl.heading_rad,
             hop_count=self.hop_count,
             reach=reach,
+            range_reach=self.reachable_range or (math.nan, math.nan),
             fault_code=int(ctl.fault_code),
             status=self.status_text(),
         )
@@ -1558,15 +1639,12 @@ class HopGoalRun:
         """The planner and its arguments, for the node to run where the model may load (a child
         process): ``fn(*args)`` returns what :meth:`planned` takes."""
         sup = self.sup
-        return (
-            requests.plan_range,
-            sup.hopper,
-            self.goal.range_m,
-            sup.config.gravity_mps2,
-            sup.config.mu_s,
-            sup.config.mu_d,
-            sup.reachable_range,
-        )
+        c = sup.config
+        args = (sup.hopper, self.goal.range_m, c.gravity_mps2, c.mu_s, c.mu_d, sup.reachable_range)
+        if not c.odometry_from_rest:
+            return (requests.plan_range, *args)
+        # Planned by where the robot stands again after the hop (the odometry's step).
+        return (rest_plan.plan_rest, *args, None, sup.rest_table_dir)
 
     def planned(self, answer: tuple[float, tuple[float, float]] | Exception, t: Clocks) -> GoalStep:
         """The planner's answer (charge, reachable interval), or its error; the next step."""

@@ -15,15 +15,25 @@ rising by at most :data:`MAX_SLOPE_M` per unit of charge. A distance no branch r
 refused (:attr:`RestPlan.refusal` says why), also inside the interval.
 
 Pure functions of their inputs; the table is cached per (parameter file, gravity, friction)
-in the process that builds it (:func:`rest_table`), and can be passed in (``table``).
+in the process that builds it (:func:`rest_table`), and can be passed in (``table``). Given a
+``cache_dir`` it is also kept on disk (:func:`cached_rest_table`, one JSON file per key): the
+key holds the parameter file, gravity, friction, the grid and a digest of the landing model's
+own source files, so an edited model or file never reads an old table. A robot builds its
+table once (5-10 s of the model) instead of in every planning child.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-from dataclasses import dataclass
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
-from hopper_core.cycle.requests import MIN_PLAN_CHARGE
+from hopper_core.cycle.machine import ErrorCode
+from hopper_core.cycle.requests import MIN_PLAN_CHARGE, RequestRefusedError
 from hopper_core.dynamics.result import RestPose
 from hopper_core.errors import ConfigError
 from hopper_core.params import HopperParams
@@ -34,10 +44,12 @@ __all__ = [
     "RestPlan",
     "RestPoint",
     "RestTable",
+    "cached_rest_table",
     "clear_rest_tables",
     "plan_rest",
     "plan_rest_point",
     "predict_rest",
+    "rest_reach",
     "rest_table",
 ]
 
@@ -155,6 +167,92 @@ def clear_rest_tables() -> None:
     _TABLES.clear()
 
 
+#: The modules whose code decides a rest (the takeoff, the stance, the flight, the tumble,
+#: the righting, this table): their digest is part of a table's disk key.
+_MODEL_SOURCES = (
+    "contact_model.py",
+    "flight_kernel.py",
+    "hop.py",
+    "kernel.py",
+    "landing.py",
+    "model.py",
+    "rest_plan.py",
+    "result.py",
+    "righting.py",
+    "toe_stance.py",
+)
+
+
+def _model_digest() -> str:
+    here = Path(__file__).parent
+    h = hashlib.sha256()
+    for name in _MODEL_SOURCES:
+        h.update(name.encode())
+        h.update((here / name).read_bytes())
+    return h.hexdigest()
+
+
+def _table_key(  # noqa: PLR0917
+    params: HopperParams, gravity: float, mu_s: float, mu_d: float, low: float, step: float
+) -> str:
+    """The disk key of a table: everything its points depend on."""
+    text = json.dumps(
+        [repr(params), gravity, mu_s, mu_d, low, step, _model_digest()], sort_keys=True
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+def _point_from(row: dict[str, object]) -> RestPoint:
+    pose = row["pose"]
+    return RestPoint(
+        charge=float(row["charge"]),  # type: ignore[arg-type]
+        rest_x_m=float(row["rest_x_m"]),  # type: ignore[arg-type]
+        pose=None if pose is None else RestPose(pose),
+        touchdown_body=str(row["touchdown_body"]),
+        righted=bool(row["righted"]),
+        end_x_m=float(row["end_x_m"]),  # type: ignore[arg-type]
+    )
+
+
+def _read_cached(path: Path, gravity: float, mu_s: float, mu_d: float) -> RestTable | None:
+    """The table stored at ``path``, or None (missing, unreadable or not a table: rebuilt)."""
+    try:
+        rows = json.loads(path.read_text())["points"]
+        points = tuple(_point_from(r) for r in rows)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return RestTable(gravity, mu_s, mu_d, points) if points else None
+
+
+def _write_cached(path: Path, table: RestTable) -> None:
+    """Store ``table`` atomically (a reader sees the old file or the whole new one)."""
+    rows = [{**asdict(p), "pose": None if p.pose is None else p.pose.value} for p in table.points]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump({"points": rows}, f)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cached_rest_table(  # noqa: PLR0917
+    params: HopperParams,
+    gravity: float,
+    mu_s: float,
+    mu_d: float,
+    cache_dir: str | Path,
+    low_charge: float = MIN_PLAN_CHARGE,
+    step: float = GRID_STEP,
+) -> RestTable | None:
+    """The table kept in ``cache_dir`` for these inputs, without building one (None when
+    there is none): what the cycle can know of its reach without the model's kernel."""
+    key = _table_key(params, gravity, mu_s, mu_d, low_charge, step)
+    return _read_cached(Path(cache_dir) / f"rest-{key}.json", gravity, mu_s, mu_d)
+
+
 def rest_table(  # noqa: PLR0917
     params: HopperParams,
     gravity: float,
@@ -162,20 +260,37 @@ def rest_table(  # noqa: PLR0917
     mu_d: float,
     low_charge: float = MIN_PLAN_CHARGE,
     step: float = GRID_STEP,
+    cache_dir: str | Path | None = None,
 ) -> RestTable:
     """:func:`predict_rest` from ``low_charge`` to a full charge every ``step`` (cached in this
-    process per parameter file, gravity, friction and grid); by default over the charges the
-    cycle's range planner uses (from ``requests.MIN_PLAN_CHARGE``)."""
+    process per parameter file, gravity, friction and grid, and in ``cache_dir`` when given);
+    by default over the charges the cycle's range planner uses (from
+    ``requests.MIN_PLAN_CHARGE``)."""
     if not (0.0 < low_charge < 1.0 and 0.0 < step <= 1.0 - low_charge):
         raise ConfigError(f"no grid from charge {low_charge!r} to 1 in steps of {step!r}")
     key = (repr(params), gravity, mu_s, mu_d, low_charge, step)
     table = _TABLES.get(key)
+    if table is None and cache_dir is not None:
+        table = cached_rest_table(params, gravity, mu_s, mu_d, cache_dir, low_charge, step)
     if table is None:
         n = round((1.0 - low_charge) / step)
         charges = [low_charge + (1.0 - low_charge) * k / n for k in range(n + 1)]
         points = tuple(predict_rest(params, c, gravity, mu_s, mu_d) for c in charges)
-        table = _TABLES[key] = RestTable(gravity, mu_s, mu_d, points)
+        table = RestTable(gravity, mu_s, mu_d, points)
+        if cache_dir is not None:
+            disk_key = _table_key(params, gravity, mu_s, mu_d, low_charge, step)
+            _write_cached(Path(cache_dir) / f"rest-{disk_key}.json", table)
+    _TABLES[key] = table
     return table
+
+
+def rest_reach(
+    params: HopperParams, gravity: float, mu_s: float, mu_d: float, cache_dir: str | Path | None
+) -> tuple[float, float]:
+    """The stand points a plan by rest reaches (:meth:`RestTable.reachable`), building the
+    table (and keeping it in ``cache_dir``) if it is not known: what the cycle learns at start
+    in a child process, so an operator sees the reach before asking for a distance."""
+    return rest_table(params, gravity, mu_s, mu_d, cache_dir=cache_dir).reachable()
 
 
 @dataclass(frozen=True)
@@ -253,14 +368,21 @@ def plan_rest(  # noqa: PLR0917
     mu_d: float,
     reachable: tuple[float, float] | None = None,
     table: RestTable | None = None,
+    cache_dir: str | Path | None = None,
 ) -> tuple[float, tuple[float, float]]:
     """(charge, reachable interval) for a wanted stand point, in the shape of
     :func:`hopper_core.cycle.requests.plan_range` (same positional arguments): the charge is
-    NaN when refused (outside the interval, or inside it where no smooth branch reaches:
-    :func:`plan_rest_point` says why). ``reachable`` (an interval this returned before)
+    NaN outside the interval; inside it, where no smooth branch reaches, the refusal is raised
+    with :func:`plan_rest_point`'s words (``RequestRefusedError``, INVALID_ARGUMENT), as
+    ``plan_range`` raises for a range no charge hops. ``reachable`` (an interval this returned before)
     refuses a distance outside it without building the table; ``table``: one built before
-    (:func:`rest_table`; a child process that plans once builds it in 5-10 s)."""
+    (:func:`rest_table`; a child process that plans once builds it in 5-10 s, or reads it from
+    ``cache_dir``)."""
     if reachable is not None and not reachable[0] <= end_x_m <= reachable[1]:
         return math.nan, reachable
-    plan = plan_rest_point(params, end_x_m, gravity, mu_s, mu_d, table)
+    tab = table or rest_table(params, gravity, mu_s, mu_d, cache_dir=cache_dir)
+    plan = plan_rest_point(params, end_x_m, gravity, mu_s, mu_d, tab)
+    lo, hi = plan.reachable
+    if math.isnan(plan.charge) and lo <= end_x_m <= hi:
+        raise RequestRefusedError(ErrorCode.INVALID_ARGUMENT, plan.refusal)
     return plan.charge, plan.reachable

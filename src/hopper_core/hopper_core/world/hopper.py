@@ -205,11 +205,11 @@ class WorldParams:
     )
     servo_current_a: float = param(0.9, "A", "one servo at full duty", 0.0, 10.0)
     tumble_to_rest: bool = param(
-        False,
+        True,
         "",
         "land, tumble and rest where the landing model says and right by its mechanics; off: "
-        "come to rest one COM range ahead (the landing model has no toe stance yet, so below "
-        "charge 0.5 its hops end behind the release). The cycle's odometry_from_rest must agree",
+        "come to rest one COM range ahead, upright after a timed righting. The cycle's "
+        "odometry_from_rest must agree",
     )
 
     def __post_init__(self) -> None:
