@@ -474,8 +474,13 @@ def _quat_pitch(theta: float) -> FloatArray:
     return np.array([math.cos(0.5 * theta), 0.0, -math.sin(0.5 * theta), 0.0])
 
 
-def classify_rest_3d(
-    verts: FloatArray, labels: Sequence[str], pos: FloatArray, quat: FloatArray, foot_angle: float
+def classify_rest_3d(  # noqa: PLR0917
+    verts: FloatArray,
+    labels: Sequence[str],
+    pos: FloatArray,
+    quat: FloatArray,
+    foot_angle: float,
+    clearance_m: float = 0.0,
 ) -> tuple[Pose3D, float, float, float]:
     """Pose, yaw, pitch and roll (rad) of the body at (``pos``, ``quat``).
 
@@ -485,13 +490,14 @@ def classify_rest_3d(
     Pitch θ = atan2(x_b·ẑ, z_b·ẑ) (the planar angle, yaw-free), roll = asin(y_b·ẑ). Yaw is the
     heading of the linkage's plane (the lateral axis turned back by 90°); on a side, where
     that plane lies on the ground and yaw and pitch are one rotation, the heading of the body
-    x axis (the hop direction at the lock).
+    x axis (the hop direction at the lock). ``clearance_m``: how far above a corner its
+    contact point is reached (the corner spheres' radius).
     """
     R = _rotation(quat)
     xb, yb, zb = R[:, 0], R[:, 1], R[:, 2]
     roll = math.asin(max(-1.0, min(1.0, float(yb[2]))))
     theta = math.atan2(float(xb[2]), float(zb[2]))
-    z = pos[2] + verts @ R[2]
+    z = pos[2] + verts @ R[2] - clearance_m
     if abs(yb[2]) > SIDE_SIN:
         yaw = math.atan2(float(xb[1]), float(xb[0]))
         pose = Pose3D.ON_RIGHT_SIDE if yb[2] > 0.0 else Pose3D.ON_LEFT_SIDE
@@ -591,7 +597,10 @@ def tumble3d(
     traj = [np.concatenate([[t], qpos[:7]])]
     rbuf = np.empty(9)
     mujoco.mju_quat2Mat(rbuf, qpos[3:7])
-    lowest = float((qpos[2] + verts @ rbuf[6:9]).min())
+    # A corner sphere touches the ground with its centre one radius above it: heights are the
+    # spheres' bottoms (the hull grown by the radius).
+    clear = CORNER_RADIUS_M if opts.collision == "corners" else 0.0
+    lowest = float((qpos[2] + verts @ rbuf[6:9]).min()) - clear
     cx, cy, cz = (np.ascontiguousarray(verts[:, k]) for k in range(3))
     rest2 = opts.rest_speed_mps**2
     touchdown = ""
@@ -604,7 +613,7 @@ def tumble3d(
         t += h
         mujoco.mju_quat2Mat(rbuf, qpos[3:7])
         R = rbuf.reshape(3, 3)
-        z = qpos[2] + verts @ R[2]
+        z = qpos[2] + verts @ R[2] - clear
         lowest = min(lowest, float(z.min()))
         in_contact = data.ncon > 0
         if in_contact and not touchdown:
@@ -633,7 +642,7 @@ def tumble3d(
     traj.append(np.concatenate([[t], data.qpos[:7]]))
     pos = np.array(data.qpos[:3])
     quat = np.array(data.qpos[3:7])
-    pose, yaw, pitch, roll = classify_rest_3d(verts, labels, pos, quat, lock.foot_angle_rad)
+    pose, yaw, pitch, roll = classify_rest_3d(verts, labels, pos, quat, lock.foot_angle_rad, clear)
     R = _rotation(quat)
     return Rest3D(
         pose=pose,
@@ -646,7 +655,7 @@ def tumble3d(
         at_rest=at_rest,
         touchdown_body=touchdown,
         lowest_z_m=lowest,
-        rest_penetration_m=float((pos[2] + verts @ R[2]).min()),
+        rest_penetration_m=float((pos[2] + verts @ R[2]).min()) - clear,
         energy_start_j=e0,
         energy_end_j=float(energies[steps]),
         steps=steps,
