@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -171,24 +172,45 @@ def test_the_tumble_never_creates_energy(locks: dict[float, Lock]) -> None:
         assert r.energy_end_j < r.energy_start_j - 1.0
 
 
-def test_a_box_dropped_flat_rests_upright_and_rebounds_with_the_restitution() -> None:
-    drop = 0.1
-    lock = _box(drop + 0.02)
-    r = tumble3d(lock)
+def test_a_box_dropped_flat_rests_upright_within_the_soft_contact_s_depth() -> None:
+    opts = Tumble3DOptions()
+    g = EARTH_GRAVITY_MPS2
+    # Dropped so that it strikes at the speed the contact's damping was set for (2 m/s).
+    fall = opts.calibration_speed_mps**2 / (2.0 * g)
+    lock = _box(0.02 + CORNER_RADIUS_M + fall)
+    r = tumble3d(lock, None, replace(opts, record_every=1))
     assert r.at_rest
     assert r.pose is Pose3D.UPRIGHT
     assert abs(r.x_m) < 1e-9 and abs(r.y_m) < 1e-9
-    # The strike's depth: the contact's spring-damper at the impact speed, 0.92 mm.
-    assert -r.lowest_z_m == pytest.approx(peak_penetration_m(math.sqrt(2 * 9.81 * drop)), rel=0.05)
-    # At rest the soft contacts sink less than one point mass on one contact would (0.21 µm).
-    assert 0.0 < -r.rest_penetration_m <= static_penetration_m(EARTH_GRAVITY_MPS2)
-    # The first rebound reaches e² of the drop: e within 0.02 of the 0.2 asked (seen 0.185,
-    # the contact resolved in ~13 steps of 0.25 ms).
-    fall = drop - CORNER_RADIUS_M  # the corner spheres touch one radius early
-    t0 = r.traj[0, 0] + math.sqrt(2 * fall / 9.81)
+    # No deeper than one contact's spring-damper struck at that speed (1.30 mm; a single
+    # sphere in MuJoCo reaches it to 4 % at this step): the four corners reach 0.89 of it at
+    # this step, 0.96 at a tenth of it.
+    peak = peak_penetration_m(2.0, g, opts)
+    assert 0.8 * peak <= -r.lowest_z_m <= 1.05 * peak
+    # At rest the soft contacts sink less than one point mass on one contact would (1 µm).
+    assert 0.0 < -r.rest_penetration_m <= static_penetration_m(g, opts)
+
+
+def _rebound(strike_mps: float, opts: Tumble3DOptions) -> float:
+    """The restitution of the box dropped flat to strike at ``strike_mps`` (apex of its
+    first rebound)."""
+    g = EARTH_GRAVITY_MPS2
+    fall = strike_mps**2 / (2.0 * g)
+    r = tumble3d(_box(0.02 + CORNER_RADIUS_M + fall), None, replace(opts, record_every=1))
+    t0 = r.traj[0, 0] + math.sqrt(2.0 * fall / g)
     after = r.traj[(r.traj[:, 0] > t0 + 0.005) & (r.traj[:, 0] < t0 + 0.1)]
-    e = math.sqrt((after[:, 3].max() - 0.02 - CORNER_RADIUS_M) / fall)
-    assert e == pytest.approx(0.2, abs=0.02)
+    return math.sqrt((after[:, 3].max() - 0.02 - CORNER_RADIUS_M) / fall)
+
+
+def test_the_box_rebounds_with_the_restitution_the_contact_was_set_for() -> None:
+    # The damping ratio is set on one sphere struck at 2 m/s (0.2 to 1e-9). Four corners
+    # striking at once, in whichever part of a 0.25 ms step the onset falls (the contact lasts
+    # ~4.5 ms), rebound 0.171-0.198 (mean 0.186) over strikes at 1.8-2.2 m/s; at a 0.1 ms step
+    # 0.191-0.198: the step, not the setting.
+    coarse = [_rebound(v, Tumble3DOptions()) for v in (1.8, 1.9, 2.0, 2.1, 2.2)]
+    assert float(np.mean(coarse)) == pytest.approx(0.2, abs=0.02)
+    assert max(abs(e - 0.2) for e in coarse) < 0.035
+    assert _rebound(2.0, Tumble3DOptions(step_s=1e-4)) == pytest.approx(0.2, abs=0.01)
 
 
 def test_a_tilted_ground_makes_the_robot_drift_downhill_and_turn(params: HopperParams) -> None:

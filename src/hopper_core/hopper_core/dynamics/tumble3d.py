@@ -22,7 +22,7 @@ body and its state) and steps it in MuJoCo:
   spring-damper in the constraint space (``solref`` = time constant, damping ratio) whose
   damping ratio is set so that a single-point impact rebounds with the planar model's
   restitution 0.2 (:func:`damping_ratio_for_restitution`, the dashpot with the unilateral
-  force cut-off), ``solimp`` flat at 0.99 so that ratio holds at every penetration.
+  force cut-off), ``solimp`` flat at 0.95 so that ratio holds at every penetration.
 
 The rest is classified in 3-D (:class:`Pose3D`: upright, on its back, on its front, the planar
 model's ``ON_SIDE``, on its left or right side) with the yaw and the rest position (x along
@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import enum
+import functools
 import math
 import sys
 from collections.abc import Callable, Sequence
@@ -66,26 +67,43 @@ from hopper_core.params import HopperParams, load_params
 from hopper_core.params.design import DesignData, load_design
 
 __all__ = [
+    "CORNER_RADIUS_M",
     "LATERAL_WIDTH",
+    "SCENARIOS",
     "STUDY_CHARGES",
+    "ExternalEntry",
     "Lock",
+    "LockCache",
     "Perturbation",
     "Pose3D",
     "Rest3D",
+    "Sample",
     "Tumble3DOptions",
+    "by_charge_table",
+    "calibrated_damping_ratio",
     "classify_rest_3d",
     "cross_check",
+    "cross_check_table",
     "damping_ratio_for_restitution",
+    "draw_perturbation",
+    "inertia_table",
     "inertia_tensor",
     "linkage_second_moments",
     "lock_for_hop",
     "lock_from_landing",
     "main",
     "mjcf",
+    "model_for",
+    "peak_penetration_m",
     "perturbation_study",
+    "perturbation_table",
     "prism_vertices",
     "restitution_of_damping_ratio",
+    "static_penetration_m",
     "tumble3d",
+    "width_study",
+    "width_table",
+    "write_figures",
 ]
 
 FloatArray = npt.NDArray[np.float64]
@@ -148,6 +166,66 @@ def damping_ratio_for_restitution(e: float) -> float:
     return 0.5 * (lo + hi)
 
 
+def _probe_restitution(model: Any, data: Any, zeta: float, speed: float) -> float:
+    """The rebound ratio of MuJoCo's point contact with damping ratio ``zeta``, struck at
+    ``speed``."""
+    model.geom_solref[:, 1] = zeta
+    mujoco.mj_resetData(model, data)
+    data.qpos[2] = model.geom_size[1, 0]
+    data.qvel[2] = -speed
+    touched = False
+    for _ in range(100_000):
+        mujoco.mj_step(model, data)
+        touched = touched or data.ncon > 0
+        if touched and data.ncon == 0:
+            break
+    return float(data.qvel[2]) / speed
+
+
+@functools.lru_cache(maxsize=64)
+def calibrated_damping_ratio(  # noqa: PLR0917
+    restitution: float,
+    timeconst_s: float,
+    step_s: float,
+    impedance: float,
+    integrator: str,
+    gravity: float,
+    speed_mps: float,
+) -> float:
+    """The damping ratio at which MuJoCo's own contact rebounds with ``restitution``.
+
+    :func:`damping_ratio_for_restitution` is the continuous dashpot's. MuJoCo's differs in two
+    ways: its step (at 0.25 ms the dashpot's ζ rebounds 0.18, not 0.2), and gravity: the
+    constraint holds the penetration on its spring-damper whatever the free acceleration, so
+    the contact lets go only where that acceleration reaches −g, early, and the rebound falls
+    with the impact speed (0.176 at 1 m/s). A sphere of radius ``CORNER_RADIUS_M`` struck onto
+    the plane at ``speed_mps`` under ``gravity`` is solved for ζ by bisection.
+    """
+    d = impedance
+    xml = f"""<mujoco><option timestep="{step_s:.12g}" gravity="0 0 {-gravity:.12g}"
+  integrator="{integrator}"/>
+  <default><geom condim="1" solref="{timeconst_s:.12g} 0.5" solimp="{d} {d} 0.001 0.5 2"/></default>
+  <worldbody><geom type="plane" size="0 0 1"/><body><freejoint/>
+  <geom type="sphere" size="{CORNER_RADIUS_M}" mass="1"/></body></worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    z0 = damping_ratio_for_restitution(restitution)
+    lo, hi = 0.25 * z0, min(0.999, 1.5 * z0)
+
+    def e(z: float) -> float:
+        return _probe_restitution(model, data, z, speed_mps)
+
+    if not e(lo) > restitution > e(hi):
+        raise ConfigError(f"no damping ratio gives restitution {restitution} at this step")
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if e(mid) > restitution:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
 @dataclass(frozen=True)
 class Tumble3DOptions:
     """The 3-D tumble's choices beyond the lock (SI units).
@@ -156,19 +234,29 @@ class Tumble3DOptions:
     time step (the planar tumble's 0.25 ms). ``contact_timeconst_s``: the normal
     spring-damper's time constant (its natural frequency is 1/(timeconst·ζ)); 2 ms keeps 8
     steps per time constant (MuJoCo asks at least 2) and the penetration at a 3 m/s strike
-    near 2 mm. ``impedance``: solimp's d, flat (0.99: the constraint takes 99 % of the
-    reference acceleration at any depth, so the damping ratio is the contact's).
-    ``restitution``: None takes the landing model's (:class:`LandingOptions`). Rest as the
+    near 2 mm. ``impedance``: solimp's d, flat (dmin = dmax; MuJoCo's default dmax 0.95):
+    with d constant the contact's stiffness and damping scale together and the damping ratio
+    is the contact's at any depth. (At 0.99 a robot lying on its side across a 6-7° slope
+    chattered at 1.5 mm/s and never came to rest: 2 of 48 tilted tumbles; MuJoCo's no-slip
+    pass cures that too but breaks the left-right symmetry, 2 mm of y at charge 0.9.)
+    ``restitution``: None takes the landing model's (:class:`LandingOptions`); solref's damping
+    ratio is MuJoCo's own for it (``calibrate_damping``), at ``calibration_speed_mps`` (2 m/s:
+    the tumble's strikes come at 1-4 m/s; a soft contact's rebound falls with the speed under
+    gravity, the planar model's Newton restitution does not). Rest as the
     planar model: every outline corner slower than ``rest_speed_mps`` for ``rest_hold_s``
     while touching the ground; ``t_max_s`` gives up. ``integrator``: MuJoCo's RK4 (the
     semi-implicit Euler, MuJoCo's default, at this step and stiffness keeps a body resting on
     two edges rocking in a 4 mm/s limit cycle that never comes to rest: charge 0.3).
+    ``collision``: ``corners`` (a sphere of :data:`CORNER_RADIUS_M` at each extruded hull
+    corner, the only points of the hull that can touch a plane, as the planar model's
+    vertices) or ``mesh`` (MuJoCo's convex mesh against the plane, up to 4 contacts, which
+    keeps switching among the 5-6 corners of a face the robot lies on and never rests there).
     """
 
     width_m: float = LATERAL_WIDTH.value
     step_s: float = 2.5e-4
     contact_timeconst_s: float = 2e-3
-    impedance: float = 0.99
+    impedance: float = 0.95
     restitution: float | None = None
     rest_speed_mps: float = 1e-3
     rest_hold_s: float = REST_HOLD_S
@@ -177,6 +265,24 @@ class Tumble3DOptions:
     solver_iterations: int = 100
     integrator: str = "RK4"
     collision: str = "corners"
+    calibrate_damping: bool = True
+    calibration_speed_mps: float = 2.0
+
+    def damping_ratio(self, restitution: float, gravity: float) -> float:
+        """solref's damping ratio for ``restitution``: MuJoCo's own contact's, struck at
+        ``calibration_speed_mps`` under ``gravity`` (:func:`calibrated_damping_ratio`), or the
+        continuous dashpot's when ``calibrate_damping`` is off."""
+        if not self.calibrate_damping:
+            return damping_ratio_for_restitution(restitution)
+        return calibrated_damping_ratio(
+            restitution,
+            self.contact_timeconst_s,
+            self.step_s,
+            self.impedance,
+            self.integrator,
+            gravity,
+            self.calibration_speed_mps,
+        )
 
     def __post_init__(self) -> None:
         for name in ("width_m", "step_s", "contact_timeconst_s", "rest_speed_mps", "t_max_s"):
@@ -196,9 +302,9 @@ class Tumble3DOptions:
 @dataclass(frozen=True)
 class Perturbation:
     """Out-of-plane disturbances at the lock: a lateral COM velocity (m/s, + left), a roll
-    rate about the heading (rad/s, right-handed about +x: + lifts the left side... of the
-    robot's front view, i.e. rolls it onto its right side), and the ground tilted across the
-    heading (rad, + falls away to the robot's right, −y)."""
+    rate about the heading (rad/s, right-handed about +x: + lifts the left side, rolling the
+    robot towards its right side), and the ground tilted across the heading (rad, + falls
+    away to the robot's right, −y)."""
 
     lateral_velocity_mps: float = 0.0
     roll_rate_rad_s: float = 0.0
@@ -394,7 +500,7 @@ def mjcf(lock: Lock, options: Tumble3DOptions | None = None) -> str:
     verts, _ = prism_vertices(lock.body, opts.width_m)
     inertia = inertia_tensor(lock, opts.width_m)
     e = opts.restitution if opts.restitution is not None else lock.restitution
-    zeta = damping_ratio_for_restitution(e)
+    zeta = opts.damping_ratio(e, lock.gravity_mps2)
     grav = _gravity_vector(lock.gravity_mps2, lock.ground_tilt_rad)
     d = opts.impedance
     full = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], 0.0]
@@ -665,12 +771,14 @@ def tumble3d(
     )
 
 
-def peak_penetration_m(impact_speed_mps: float, options: Tumble3DOptions | None = None) -> float:
+def peak_penetration_m(
+    impact_speed_mps: float, gravity: float, options: Tumble3DOptions | None = None
+) -> float:
     """The deepest penetration (m) of one contact struck at ``impact_speed_mps``: the
     spring-damper's first minimum, v₀/ω · exp(−ζ/√(1−ζ²) · atan(√(1−ζ²)/ζ)), ω = 1/(τζ)."""
     opts = options or Tumble3DOptions()
     e = opts.restitution if opts.restitution is not None else LandingOptions().restitution
-    zeta = damping_ratio_for_restitution(e)
+    zeta = opts.damping_ratio(e, gravity)
     omega = 1.0 / (opts.contact_timeconst_s * zeta)
     w = math.sqrt(1.0 - zeta * zeta)
     return impact_speed_mps / omega * math.exp(-zeta / w * math.atan2(w, zeta))
@@ -683,7 +791,7 @@ def static_penetration_m(gravity: float, options: Tumble3DOptions | None = None)
     the locked robot rests 0.3 of this deep (see the tests)."""
     opts = options or Tumble3DOptions()
     e = opts.restitution if opts.restitution is not None else LandingOptions().restitution
-    zeta = damping_ratio_for_restitution(e)
+    zeta = opts.damping_ratio(e, gravity)
     d = opts.impedance
     return gravity * (1.0 - d) * (opts.contact_timeconst_s * zeta) ** 2
 
@@ -1107,6 +1215,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(cross_check_table(rows))
     print()
     print(inertia_table(rows, opts.width_m))
+    print()
+    fine = replace(opts, step_s=1e-4)
+    progress(f"the cross-check again at a {fine.step_s * 1e3:.2f} ms step")
+    print(f"## Cross-check at a {fine.step_s * 1e3:.2f} ms step (damping ratio set for it)")
+    print(cross_check_table([(lock, tumble3d(lock, None, fine)) for lock, _ in rows]))
     print()
     rng = np.random.default_rng(args.seed)
     samples = perturbation_study(cache, rng, args.samples, options=opts, progress=progress)
