@@ -45,12 +45,13 @@ IN_PLANE_TOL = 1e-9
 #: (the planar model is plastic below 0.05 m/s), soft contacts 1-2.5 mm deep at the strikes.
 #: 0.02 m is a tenth of the robot's 0.2 m length and below the planar rest's own spread over
 #: its assumed restitution (0.1-0.3: 0.016 m at charge 0.6, 0.071 m at 1.0, docs/dynamics.md).
-#: Over the study's six charges the 3-D rest lies 0.006-0.032 m further (docs/landing-3d.md).
+#: Over the study's six charges the 3-D rest lies 0.007-0.030 m further (docs/landing-3d.md).
 AGREEMENT_M = 0.02
 #: The largest rise of kinetic + potential energy allowed through a tumble, relative to the
 #: energy at the lock. MuJoCo's soft contacts are not passive by construction as the planar
 #: model's impulses are (that holds to 1e-9 J): the regularized friction of a contact that
-#: slides and spins in 3-D returned up to 2.2e-4 J of 8.6 J (2.5e-5) over a perturbed tumble.
+#: slides and spins in 3-D returned up to 6.3e-5 J of 8.6 J (7e-6) over 30 tumbles (the six
+#: charges, lateral and roll perturbations), 2.2e-4 J with solimp 0.99.
 ENERGY_REL_TOL = 1e-4
 
 
@@ -102,8 +103,8 @@ def test_the_damping_ratio_gives_the_restitution_of_a_dashpot_that_only_pushes()
         v += h * a
         r += h * v
     assert v == pytest.approx(0.2, abs=1e-4)
-    # Without the cut-off (exp(-πζ/√(1-ζ²))) the same ζ would give 0.085: the cut-off matters.
-    assert math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)) < 0.1
+    # Without the cut-off (exp(-πζ/√(1-ζ²))) the same ζ would give 0.034: the cut-off matters.
+    assert math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2)) < 0.05
 
 
 def test_the_model_is_built_from_the_parameter_file(params: HopperParams, tmp_path: Path) -> None:

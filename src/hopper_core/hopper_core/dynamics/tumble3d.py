@@ -244,9 +244,9 @@ class Tumble3DOptions:
     the tumble's strikes come at 1-4 m/s; a soft contact's rebound falls with the speed under
     gravity, the planar model's Newton restitution does not). Rest as the
     planar model: every outline corner slower than ``rest_speed_mps`` for ``rest_hold_s``
-    while touching the ground; ``t_max_s`` gives up. ``integrator``: MuJoCo's RK4 (the
-    semi-implicit Euler, MuJoCo's default, at this step and stiffness keeps a body resting on
-    two edges rocking in a 4 mm/s limit cycle that never comes to rest: charge 0.3).
+    while touching the ground; ``t_max_s`` gives up. ``integrator``: MuJoCo's RK4 (with the
+    mesh and solimp 0.99 its default semi-implicit Euler kept the charge-0.3 robot resting on
+    two edges rocking in a 4 mm/s limit cycle; with the defaults here Euler rests it too).
     ``collision``: ``corners`` (a sphere of :data:`CORNER_RADIUS_M` at each extruded hull
     corner, the only points of the hull that can touch a plane, as the planar model's
     vertices) or ``mesh`` (MuJoCo's convex mesh against the plane, up to 4 contacts, which
@@ -1154,18 +1154,20 @@ def write_figures(
     for sc in scenarios:
         ss = [s for s in samples if s.scenario == sc]
         ax[0].hist([math.degrees(s.rest.yaw_rad) for s in ss], bins=bins, histtype="step", label=sc)
-        ax[1].plot(
-            [abs(s.perturbation.ground_tilt_rad) * 180 / math.pi for s in ss],
-            [s.rest.y_m for s in ss],
-            ".",
-            label=sc,
-        )
+        tilted = [s for s in ss if s.perturbation.ground_tilt_rad != 0.0]
+        if tilted:
+            ax[1].plot(
+                [math.degrees(abs(s.perturbation.ground_tilt_rad)) for s in tilted],
+                [-s.rest.y_m * math.copysign(1.0, s.perturbation.ground_tilt_rad) for s in tilted],
+                ".",
+                label=sc,
+            )
     ax[0].set_xlabel("yaw at rest, deg")
     ax[0].set_ylabel("tumbles")
     ax[0].legend(fontsize=7)
     ax[0].grid(alpha=0.3)
-    ax[1].set_xlabel("ground tilt across the heading, deg (0: none)")
-    ax[1].set_ylabel("rest y lateral, m")
+    ax[1].set_xlabel("ground tilt across the heading, deg")
+    ax[1].set_ylabel("rest offset downhill, m")
     ax[1].legend(fontsize=7)
     ax[1].grid(alpha=0.3)
     save(fig, "yaw_lateral.png")
