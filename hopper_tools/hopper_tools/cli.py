@@ -314,6 +314,8 @@ def status_data(c: OperatorClient) -> dict[str, Any]:
         "spring_energy_j": state.spring_energy,
         "heading_rad": state.heading,
         "heading_reach_rad": [state.heading_reach_min, state.heading_reach_max],
+        # What a range hop (and goto) can ask for: where the robot stands again, m.
+        "range_reach_m": [state.range_reach_min, state.range_reach_max],
         "hop_count": state.hop_count,
         "upright": state.upright,
         "fault_code": state.fault_code,
@@ -357,6 +359,7 @@ def status_text(d: dict[str, Any]) -> str:
         f"  at ({_num(d['x_m'], '.2f')}, {_num(d['y_m'], '.2f')}) m"
         f"  heading {_num(math.degrees(d['heading_rad']), '.0f', ' deg')}"
         f"  hops {d['hop_count']}"
+        f"  hop range {_num(d['range_reach_m'][0], '.2f')}-{_num(d['range_reach_m'][1], '.2f')} m"
         + (f"  FAULT {d['fault_code']}: {d['fault_text']}" if d["fault_code"] else "")
         + f"\n  {requests.allowed_text(Phase(_phase_value(d['phase'])))}"
         + f"\n  {energy_text(d)}"

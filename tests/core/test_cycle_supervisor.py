@@ -585,8 +585,9 @@ def test_a_righting_the_arm_cannot_do_is_a_fault_with_what_the_sensors_said() ->
 
 
 def test_without_the_landing_model_the_odometry_steps_by_the_com_range() -> None:
-    """The stack's default (tumble_to_rest off in the world, odometry_from_rest off here): the
-    world rests one COM range ahead and the odometry steps by the predicted range."""
+    """Both switches off (tumble_to_rest in the world, odometry_from_rest here; on by default
+    since session 13): the world rests one COM range ahead and the odometry steps by the
+    predicted range."""
     rig = Rig(odometry_from_rest=False).ready()
     done = rig.goal(rig.sup.hop_goal(0.0, 0, 1.0, math.nan, rig.t()))
     assert done.result is not None and done.result.error_code == ErrorCode.NONE
@@ -596,8 +597,9 @@ def test_without_the_landing_model_the_odometry_steps_by_the_com_range() -> None
 
 
 def test_the_world_and_the_odometry_agree_on_the_landing_model_by_default() -> None:
-    """One fact, two declarations (the world's process and the cycle's): their defaults agree."""
-    assert WorldParams().tumble_to_rest == SupervisorConfig().odometry_from_rest
+    """One fact, two declarations (the world's process and the cycle's): their defaults agree,
+    and both are on."""
+    assert WorldParams().tumble_to_rest == SupervisorConfig().odometry_from_rest is True
 
 
 def test_a_goal_cancelled_while_its_charge_is_planned_ends_aborted_before_anything_moves() -> None:

@@ -115,6 +115,12 @@ def test_a_rest_out_of_reach_or_in_a_gap_is_refused_with_its_reason() -> None:
     with pytest.raises(RequestRefusedError, match="smooth branch") as refused:
         plan_rest(params(), 0.75, G, MU_S, MU_D, table=gapped)
     assert refused.value.code == ErrorCode.INVALID_ARGUMENT
+    # No branch at all (the Moon's table on the planner's grid): refused with why, too.
+    down = tuple(
+        RestPoint(c, 1.0 + c, RestPose.ON_BACK, "trunk", False, math.nan) for c in (0.5, 0.6)
+    )
+    with pytest.raises(RequestRefusedError, match="no charge whose hop ends standing again"):
+        plan_rest(params(), 1.2, G, MU_S, MU_D, table=RestTable(G, MU_S, MU_D, down))
     with pytest.raises(ConfigError, match="positive"):
         plan_rest_point(params(), -1.0, G, MU_S, MU_D, table=table)
     with pytest.raises(ConfigError, match="grid"):

@@ -158,9 +158,14 @@ def test_a_burst_of_garbage_does_not_move_the_estimate(
     ):
         rig.send(bad)
     assert est.dropped == 4 and est.soc == soc and est.solar.harvested_j == harvested
-    status = rig.diagnostic(lambda d: d.level == DiagnosticStatus.WARN)
+    # The first WARN after the burst can be one published before its last drop (in flight on
+    # a loaded machine): the one that counts all four must come, naming the last reason.
+    status = rig.diagnostic(
+        lambda d: d.level == DiagnosticStatus.WARN
+        and {kv.key: kv.value for kv in d.values}.get("dropped") == "4"
+    )
     values = {kv.key: kv.value for kv in status.values}
-    assert values["dropped"] == "4" and "solar_current" in values["last_drop_reason"]
+    assert "solar_current" in values["last_drop_reason"]
     rig.send(report(100.5))
     status = rig.diagnostic(lambda d: d.level == DiagnosticStatus.OK)
     assert math.isfinite(est.solar.harvested_j) and est.solar.harvested_j > harvested

@@ -424,6 +424,11 @@ class Stack:
                     r = self.hop(s.charge_level)
                     if r.error_code in LATE and self.starved():
                         continue
+                    if r.error_code == ErrorCode.INVALID_ARGUMENT and "not released" in r.error_msg:
+                        # A charge whose landing the arm could not right (refuse_unrightable):
+                        # the cycle knew it well enough to say so; unload it instead.
+                        self.notes.append(r.error_msg)
+                        r = self.call(self.discharge_client, Discharge.Request())
                 else:
                     r = self.call(self.discharge_client, Discharge.Request())
                 code, message = r.error_code, r.error_msg

@@ -147,7 +147,7 @@ def pawl_held(w: World) -> bool:
 @pytest.mark.timeout(600)
 def test_cycle_killed_while_locked_comes_back_locked_and_never_releases(world: World) -> None:
     w = world
-    hop = w.hop(0.4)  # somewhere to come back to: the dead-reckoned position is durable too
+    hop = w.hop(0.5)  # somewhere to come back to: the dead-reckoned position is durable too
     assert hop.x > 0.1 and math.isfinite(hop.y)
     w.charge_to_locked(0.6)
     held = w.states[-1]

@@ -37,7 +37,7 @@ def test_sim_profile_flies_the_mission_and_records_it(tmp_path: Path) -> None:
             "-p",
             "mission.headings:=[0.5]",
             "-p",
-            "mission.charge_levels:=[0.8]",
+            "mission.charge_levels:=[0.9]",
             "-p",
             "sim_node.time_scale:=4.0",
             "-p",
@@ -57,7 +57,7 @@ def test_sim_profile_flies_the_mission_and_records_it(tmp_path: Path) -> None:
     takeoffs = [m.ros_msg for m in read_ros2_messages(str(bag), topics=[f"/{names.TAKEOFF}"])]
     assert sorted(t.source for t in takeoffs) == [0, 1]  # one predicted, one simulated
     predicted, simulated = sorted(takeoffs, key=lambda t: t.source)
-    assert abs(predicted.charge_level - 0.8) < 0.01
+    assert abs(predicted.charge_level - 0.9) < 0.01
     assert abs(simulated.range - predicted.range) < 0.1 * predicted.range
     phases = [
         m.ros_msg.phase for m in read_ros2_messages(str(bag), topics=[f"/{names.HOPPER_STATE}"])

@@ -10,6 +10,7 @@ never given to either process.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -109,12 +110,14 @@ def test_a_second_shell_that_follows_the_readme_reaches_the_stack(
     assert status.get("phase") == "idle", (status, log.read_text()[-3000:])
 
     # The literal commands of the issue, in a fresh shell with no domain in its environment.
-    r = shell("source env.sh; hopper status; hopper hop --range 0.5 --json", env, 600)
+    r = shell("source env.sh; hopper status; hopper hop --range 1.1 --json", env, 600)
     assert r.returncode == 0, (r.stdout, r.stderr, log.read_text()[-3000:])
     text, answer = r.stdout.splitlines()[0], json.loads(r.stdout.splitlines()[-1])
     assert text.startswith("idle") and "allowed now: hop" in r.stdout, r.stdout
     assert answer["error_code"] == 0 and answer["hop_number"] == 1, answer
-    assert abs(answer["com_range_m"] - 0.5) < 0.02, answer
+    # The range is where the robot stands again (tumble and righting), from the start: to the
+    # planner's 5 mm and the screw's charge tolerance (0.02) on a branch of 1.7 m per charge.
+    assert math.hypot(answer["x_m"], answer["y_m"]) == pytest.approx(1.1, abs=0.04), answer
     # What it calls observed was observed, or says why not; how it landed and whether it was
     # righted are two answers.
     assert answer["landed_pose"] in ("upright", "fallen"), answer

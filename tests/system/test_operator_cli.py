@@ -151,9 +151,17 @@ def test_operator_session(stack: subprocess.Popen[str]) -> None:
         assert "flight time not observed" in res["observed_note"], res
     assert res["landed_pose"] in ("upright", "fallen"), res
     assert res["righted"] == (res["landed_pose"] == "fallen"), res
+    before = (res["x_m"], res["y_m"])
     rc, res = hopper("hop", "--heading", "20", "--range", "0.5")
+    assert rc == 1 and "0.995 .. 1.359 m" in res["error_msg"], res  # nearer than a hop stands
+    rc, status = hopper("status")
+    assert status["range_reach_m"] == pytest.approx([0.995, 1.359], abs=1e-3), status
+    rc, res = hopper("hop", "--heading", "20", "--range", "1.1")
     assert rc == 0, res
-    assert abs(res["com_range_m"] - 0.5) < 0.02, res
+    # Where it stands again (tumble and righting): the planner's 5 mm and the screw's charge
+    # tolerance (0.02) on a branch of 1.7 m per charge.
+    moved = math.hypot(res["x_m"] - before[0], res["y_m"] - before[1])
+    assert moved == pytest.approx(1.1, abs=0.04), res
     rc, res = hopper("charge", "0.3")
     assert rc == 0 and abs(res["charge_level"] - 0.3) < 0.03, res
     rc, res = hopper("discharge")

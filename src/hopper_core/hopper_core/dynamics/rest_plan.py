@@ -372,7 +372,8 @@ def plan_rest(  # noqa: PLR0917
 ) -> tuple[float, tuple[float, float]]:
     """(charge, reachable interval) for a wanted stand point, in the shape of
     :func:`hopper_core.cycle.requests.plan_range` (same positional arguments): the charge is
-    NaN outside the interval; inside it, where no smooth branch reaches, the refusal is raised
+    NaN outside the interval; inside it, where no smooth branch reaches (or when there is no
+    branch at all: the Moon's table on this grid), the refusal is raised
     with :func:`plan_rest_point`'s words (``RequestRefusedError``, INVALID_ARGUMENT), as
     ``plan_range`` raises for a range no charge hops. ``reachable`` (an interval this returned before)
     refuses a distance outside it without building the table; ``table``: one built before
@@ -383,6 +384,6 @@ def plan_rest(  # noqa: PLR0917
     tab = table or rest_table(params, gravity, mu_s, mu_d, cache_dir=cache_dir)
     plan = plan_rest_point(params, end_x_m, gravity, mu_s, mu_d, tab)
     lo, hi = plan.reachable
-    if math.isnan(plan.charge) and lo <= end_x_m <= hi:
+    if math.isnan(plan.charge) and (math.isnan(lo) or lo <= end_x_m <= hi):
         raise RequestRefusedError(ErrorCode.INVALID_ARGUMENT, plan.refusal)
     return plan.charge, plan.reachable
