@@ -561,12 +561,12 @@ def _hop_reach(c: OperatorClient, args: argparse.Namespace) -> tuple[float, floa
             return None
         return float(s.range_reach_min), float(s.range_reach_max)
 
-    if args.shortest is None or args.longest is None:
-        if not c.spin_until(lambda: known() is not None, args.op_timeout):
-            raise UnavailableError(
-                f"the robot did not say how far a hop reaches within {args.op_timeout:.0f} s "
-                "(hopper/state range_reach_*): give --shortest and --longest"
-            )
+    asked = args.shortest is not None and args.longest is not None
+    if not asked and not c.spin_until(lambda: known() is not None, args.op_timeout):
+        raise UnavailableError(
+            f"the robot did not say how far a hop reaches within {args.op_timeout:.0f} s "
+            "(hopper/state range_reach_*): give --shortest and --longest"
+        )
     reach = known() or (math.nan, math.nan)
     shortest = reach[0] if args.shortest is None else args.shortest
     longest = reach[1] if args.longest is None else args.longest

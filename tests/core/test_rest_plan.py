@@ -13,9 +13,9 @@ from pathlib import Path
 import pytest
 from _dynamics_helpers import paper_hop, params
 
-from hopper_core.dynamics import GRAVITY
+from hopper_core.cycle.machine import ErrorCode
 from hopper_core.cycle.requests import RequestRefusedError
-from hopper_core.dynamics import rest_plan
+from hopper_core.dynamics import GRAVITY, rest_plan
 from hopper_core.dynamics.rest_plan import (
     MAX_SLOPE_M,
     RestPoint,
@@ -26,7 +26,6 @@ from hopper_core.dynamics.rest_plan import (
     rest_table,
 )
 from hopper_core.dynamics.result import RestPose
-from hopper_core.cycle.machine import ErrorCode
 from hopper_core.errors import ConfigError
 
 G = GRAVITY["earth"]

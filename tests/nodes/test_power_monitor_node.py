@@ -161,8 +161,10 @@ def test_a_burst_of_garbage_does_not_move_the_estimate(
     # The first WARN after the burst can be one published before its last drop (in flight on
     # a loaded machine): the one that counts all four must come, naming the last reason.
     status = rig.diagnostic(
-        lambda d: d.level == DiagnosticStatus.WARN
-        and {kv.key: kv.value for kv in d.values}.get("dropped") == "4"
+        lambda d: (
+            d.level == DiagnosticStatus.WARN
+            and {kv.key: kv.value for kv in d.values}.get("dropped") == "4"
+        )
     )
     values = {kv.key: kv.value for kv in status.values}
     assert "solar_current" in values["last_drop_reason"]

@@ -160,7 +160,7 @@ def plan_hops(  # noqa: PLR0917
     ]
 
 
-def _hop_distances(  # noqa: PLR0917
+def _hop_distances(
     remaining: float, shortest: float, longest: float, within: float, max_hops: int
 ) -> list[float]:
     """Full hops, the last one shortened; a remainder below the shortest hop is shared with

@@ -502,7 +502,7 @@ class CycleSupervisor:
         if isinstance(answer, BaseException):
             self._log("warn", f"rest planner's reach not learnt: {type(answer).__name__}: {answer}")
             return
-        if not isinstance(answer, tuple) or len(answer) != 2:  # noqa: PLR2004 - an interval
+        if not isinstance(answer, tuple) or len(answer) != 2:
             return
         lo, hi = float(answer[0]), float(answer[1])
         if self.reachable_range is None and math.isfinite(lo) and math.isfinite(hi):
