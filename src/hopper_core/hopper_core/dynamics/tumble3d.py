@@ -10,9 +10,11 @@ body and its state) and steps it in MuJoCo:
 * **one free body**, its collision shape the planar convex hull extruded across the robot's
   lateral width (:data:`LATERAL_WIDTH`: the parameter file has no width, so it is an explicit
   input, *assumed*); mass and COM are the file's (the locked linkage's); the **pitch inertia
-  is the linkage's** (the landing model's, about the COM); the **roll and yaw inertias and
-  the x-z product are the extruded shape's** (uniform density, the robot's mass, second
-  moments about the linkage's COM): the file says nothing of how the mass spreads across;
+  is the linkage's** (the landing model's, about the COM); the **roll and yaw inertias** take
+  the linkage's in-plane spread plus the **extruded shape's lateral one** (the mass uniform
+  across the width, m w²/12): the file says nothing of how the mass spreads across, and the
+  hull filled uniformly is not physical with the linkage's pitch (:func:`inertia_tensor`);
+  the collision points are the extruded hull's corners (a small sphere at each);
 * flat ground (or a ground tilted across the heading: gravity turned in the ground's frame,
   the lock taken from the planar landing under the slope-normal part of gravity, and the
   sideways drift from the toe-off to the lock added);
