@@ -17,6 +17,12 @@
     site_epoch_utc: "2026-01-01T00:00:00Z"   # UTC at the start: local 09:50 on a lunar morning
     initial_soc: 0.8               # battery state of charge at start
     initial_temperature_c: 20.0    # degC of the pack and the shell at the start
+    # The landing model is off on the Moon (the cycle's odometry_from_rest below agrees): at
+    # 1.62 m/s^2 its rest is chaotic in the charge at the scale of the cycle's charge error,
+    # so the cycle's predicted rest and the world's differ, in pose and in whether the arm can
+    # right it. With it on, a lunation at charge 0.9 (the widest stretch the model rights
+    # throughout) faulted on an unrightable rest at hop 12 (docs/dynamics.md, "The Moon").
+    tumble_to_rest: false
 
 /**/power_monitor:
   ros__parameters:
@@ -36,20 +42,18 @@
 /**/cycle:
   ros__parameters:
     gravity_mps2: 1.62             # for the takeoff prediction, the Moon's
+    odometry_from_rest: false      # as the world's tumble_to_rest above: by the COM range
     sensor_timeout_s: 10.0         # s of wall time (steady clock), its most: a month of leaps on a shared machine starves the cycle for seconds now and then (5 s faulted it at a dawn)
 
 /**/mission:
   ros__parameters:
-    # A goal some 60 hops east, hopped toward as the sun allows until the lunation ends. Each
-    # at charge 0.95: in the Moon's gravity the landing model rests a full-charge hop on its
-    # back where the righting arm cannot right it (the cycle refuses to release such a hop),
-    # and 0.935-0.965 all rest on the front and are righted (docs/dynamics.md, "The Moon").
+    # A goal some 60 hops east, hopped toward as the sun allows until the lunation ends.
     headings: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    charge_levels: [0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95,
-                    0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95,
-                    0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95, 0.95]
+    charge_levels: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+                    1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+                    1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
     energy_wait_max_s: 2600000.0   # s of node clock (30 d): above the night and the empty afternoon before it (hop 16 waited 20 d, day 7.6 to 27.6)
     end_after_s: 2592000.0         # s of node clock (30 d): the lunation (29.53 d) and half a day, then the mission is over (the pack, empty in the night, charges asleep after dawn: the first hop came at day 29.44 in one run)
 

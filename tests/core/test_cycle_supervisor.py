@@ -596,6 +596,18 @@ def test_without_the_landing_model_the_odometry_steps_by_the_com_range() -> None
     assert r.x_m == pytest.approx(rig.world.x_m, abs=0.01)
 
 
+def test_without_the_landing_model_no_hop_is_refused_for_its_righting() -> None:
+    """refuse_unrightable judges by the landing model: with odometry_from_rest off (the lunar
+    profiles) a charge whose modelled rest the arm could not right (0.3) is released."""
+    rig = Rig(odometry_from_rest=False).ready()
+    assert rig.sup.config.refuse_unrightable
+    rest = hop_result(0.3).rest
+    assert rest is not None and rest.righting is not None and not rest.righting.success
+    done = rig.goal(rig.sup.hop_goal(0.0, 0, 0.3, math.nan, rig.t()))
+    assert done.result is not None and done.result.error_code == ErrorCode.NONE, done.result
+    assert rig.sup.hop_count == 1
+
+
 def test_the_world_and_the_odometry_agree_on_the_landing_model_by_default() -> None:
     """One fact, two declarations (the world's process and the cycle's): their defaults agree,
     and both are on."""

@@ -103,6 +103,24 @@ def test_no_leap_while_the_spring_is_held_whatever_the_budget_says() -> None:
     assert sim.pacer.leaps >= 1
 
 
+def test_no_leap_while_the_robot_lies_fallen_whatever_the_budget_says() -> None:
+    """A landing that left the robot down is followed by the cycle's righting (the arm's sweep,
+    then the mechanics' rolls, seconds): the budget's next hop (12 h after the landing on the
+    Moon) leaps nothing until it stands again."""
+    sim = leaping()
+    wall = started(sim)
+    w = sim.world
+    w.upright = False  # at rest on its back, the arm not yet out
+    assert w.at_rest
+    t_start = w.time_s
+    sim.hold(t_start + 3600.0)
+    wall.tick(6)
+    assert sim.pacer.leaps == 0 and w.time_s - t_start < 6 * sim.pacer.frame_s + 1e-9
+    w.upright = True  # righted
+    wall.tick(2)
+    assert sim.pacer.leaps >= 1
+
+
 def test_a_short_wait_is_not_leapt_and_no_hold_runs_at_full_rate() -> None:
     sim = leaping()
     wall = started(sim)

@@ -195,10 +195,11 @@ class SupervisorConfig:
     refuse_unrightable: bool = param(
         True,
         "",
-        "refuse to trip the pawl when the takeoff prediction says the robot would come to "
-        "rest in a pose its righting arm cannot right (the model's reason in the refusal; the "
-        "spring stays locked: discharge it, or hop another charge); off: release it, and the "
-        "righting's failure is a fault after the landing",
+        "with odometry_from_rest (the landing model in use): refuse to trip the pawl when the "
+        "takeoff prediction says the robot would come to rest in a pose its righting arm "
+        "cannot right (the model's reason in the refusal; the spring stays locked: discharge "
+        "it, or hop another charge); off: release it, and the righting's failure is a fault "
+        "after the landing",
     )
     observed_resolution_s: float = param(
         0.1,
@@ -1085,9 +1086,10 @@ class CycleSupervisor:
 
     def _unrightable(self, result: HopResult) -> str:
         """The refusal of a release whose predicted rest the arm cannot right ('' = release);
-        only with ``refuse_unrightable`` and a landing model that found a rest."""
-        rest = result.rest
-        if not self.config.refuse_unrightable or rest is None or not rest.at_rest:
+        only with ``refuse_unrightable``, the landing model in use (``odometry_from_rest``)
+        and a rest it found."""
+        rest, c = result.rest, self.config
+        if not (c.refuse_unrightable and c.odometry_from_rest) or rest is None or not rest.at_rest:
             return ""
         r = rest.righting
         if rest.upright or (r is not None and r.success):

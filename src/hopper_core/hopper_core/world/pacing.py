@@ -621,6 +621,11 @@ class PacedSim:
             # A held spring is a hop under way (the board refuses HIBERNATE on the same rule):
             # its release is the cycle's next step, whatever the budget says of the next hop.
             return -math.inf
+        if not self.world.upright:
+            # A fallen robot is the cycle's to right, within seconds, and the budget's next hop
+            # counts from the landing: a leap carried a lunar righting's settle past 1800 s, and
+            # the cycle faulted a righting the mechanics had under way.
+            return -math.inf
         state = self.sleep.state
         if state is SleepState.ASLEEP:
             return self.sleep.next_event_s()  # the companion is off: the board's own events
