@@ -31,6 +31,15 @@ DOMAIN_VARS = (
 )
 
 
+def readme_command(prefix: str) -> str:
+    """The README's operator command that starts with ``prefix`` (its comment cut off): the
+    test runs what the README says, so the two cannot disagree."""
+    for line in (ROOT / "README.md").read_text(encoding="utf-8").splitlines():
+        if line.startswith(prefix):
+            return line.split("#", 1)[0].strip()
+    raise AssertionError(f"README.md has no line starting {prefix!r}")
+
+
 def fresh_env(stack_dir: Path) -> dict[str, str]:
     keep = ("HOME", "PATH", "TMPDIR", "LANG", "USER")
     env = {k: os.environ[k] for k in keep if k in os.environ}
@@ -110,14 +119,17 @@ def test_a_second_shell_that_follows_the_readme_reaches_the_stack(
     assert status.get("phase") == "idle", (status, log.read_text()[-3000:])
 
     # The literal commands of the issue, in a fresh shell with no domain in its environment.
-    r = shell("source env.sh; hopper status; hopper hop --range 1.1 --json", env, 600)
+    hop = readme_command("hopper hop --range")
+    want_m = float(hop.split("--range")[1].split()[0])
+    assert "--json" in hop, hop
+    r = shell(f"source env.sh; hopper status; {hop}", env, 600)
     assert r.returncode == 0, (r.stdout, r.stderr, log.read_text()[-3000:])
     text, answer = r.stdout.splitlines()[0], json.loads(r.stdout.splitlines()[-1])
     assert text.startswith("idle") and "allowed now: hop" in r.stdout, r.stdout
     assert answer["error_code"] == 0 and answer["hop_number"] == 1, answer
     # The range is where the robot stands again (tumble and righting), from the start: to the
     # planner's 5 mm and the screw's charge tolerance (0.02) on a branch of 1.7 m per charge.
-    assert math.hypot(answer["x_m"], answer["y_m"]) == pytest.approx(1.1, abs=0.04), answer
+    assert math.hypot(answer["x_m"], answer["y_m"]) == pytest.approx(want_m, abs=0.04), answer
     # What it calls observed was observed, or says why not; how it landed and whether it was
     # righted are two answers.
     assert answer["landed_pose"] in ("upright", "fallen"), answer
