@@ -1,5 +1,6 @@
-"""The packaged servo table, optionally with a faster screw (a short stroke keeps tests quick),
-and the model's hops cached by charge (the closed-loop cycle tests' takeoff model)."""
+"""The packaged servo table, optionally with a faster screw (a short stroke keeps tests quick)
+or a weaker righting servo, and the model's hops cached by charge (the closed-loop cycle tests'
+takeoff model)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,11 @@ import math
 from functools import cache
 
 from hopper_core.dynamics import HopResult, simulate_hop
+from hopper_core.dynamics.landing import simulate_landing
 from hopper_core.params import HopperParams, load_params
 from hopper_core.robot import (
     NO_LOAD_SPEED_RAD_S,
+    STALL_TORQUE_NM,
     ServoRole,
     ServoTable,
     load_servo_table,
@@ -28,6 +31,27 @@ def table(stroke_s: float | None = None) -> ServoTable:
         dataclasses.replace(c, lead_m=lead) if c.role is ServoRole.SCREW else c for c in t.servos
     )
     return ServoTable(servos, "test")
+
+
+def with_righting_torque(t: ServoTable, torque_nm: float) -> ServoTable:
+    """``t`` with a righting servo whose torque limit is ``torque_nm`` (its table max_torque:
+    that share of the CDS5500's stall torque)."""
+    servos = tuple(
+        dataclasses.replace(c, max_torque=torque_nm / STALL_TORQUE_NM)
+        if c.role is ServoRole.RIGHTING
+        else c
+        for c in t.servos
+    )
+    return ServoTable(servos, f"righting servo of {torque_nm} N*m")
+
+
+@cache
+def hop_with_righting_torque(charge: float, torque_nm: float) -> HopResult:
+    """The shipped model's hop at ``charge`` with its rest's righting for a righting servo of
+    ``torque_nm`` (the landing is the same; the mechanics judge against that servo)."""
+    p = load_params()
+    hop = simulate_hop(p, charge=charge, to_rest=False)
+    return dataclasses.replace(hop, rest=simulate_landing(p, hop, torque_limit_nm=torque_nm).rest)
 
 
 def servos(t: ServoTable) -> StandInServos:

@@ -537,9 +537,12 @@ def test_the_cycles_servo_facts_have_one_home_the_servo_table() -> None:
     assert {c.screw_id, c.pawl_id, c.righting_id, c.steering_id} == set(t.ids)
 
 
-def test_a_righting_the_arm_cannot_do_is_a_fault_with_what_the_sensors_said() -> None:
-    """The arm reaches the end of its sweep (the servo says so) and the tilt switch stays off:
-    FAULT_SELF_RIGHTING with that text, long before the righting timeout."""
+def test_a_righting_servo_too_weak_for_the_roll_is_a_fault_with_what_the_sensors_said() -> None:
+    """The model (the shipped servo) predicts a righting; this robot's righting servo gives half
+    the torque its roll asks. The robot stops the arm at its rest pose (the roll's start), the
+    servo drives at its limit and raises OVERLOAD, the tilt switch stays off: FAULT_SELF_RIGHTING
+    with where the arm stopped and what the servo said, once the arm has made no progress for
+    righting_settle_s, not when the righting timeout runs out."""
     plan = hop_result(1.0).rest
     assert plan is not None and plan.righting is not None and plan.righting.success
     entries = list(table(stroke_s=STROKE_S).servos)
@@ -554,9 +557,17 @@ def test_a_righting_the_arm_cannot_do_is_a_fault_with_what_the_sensors_said() ->
     outcome = rig.outcome(run_id, limit_s=30.0)
     assert outcome.code is ErrorCode.HARDWARE_FAULT, outcome
     assert rig.sup.ctl.fault_code is FaultCode.SELF_RIGHTING
-    assert "self-righting failed: the righting arm reached the end of its sweep" in outcome.message
+    assert outcome.message.startswith(
+        "self-righting failed: the righting arm stopped at 0.00 rad, short of its sweep pose "
+        "2.30 rad (no progress for 2.0 s), the righting servo reported its present load 0.10 "
+        "of its 0.49 torque limit and the OVERLOAD error bit (it cuts its torque), and the tilt "
+        "switch still read not upright"
+    ), outcome.message
+    assert outcome.message.endswith(f"(the model's roll {plan.righting.duration_s:.1f} s)")
     took = rig.world.time_s - entered
-    assert plan.righting.duration_s < took < rig.sup.ctl.config.righting_timeout_s
+    config = rig.sup.ctl.config
+    assert config.righting_settle_s <= took < config.righting_settle_s + 3 * DT
+    assert took < plan.righting.duration_s < config.righting_timeout_s
     assert not rig.world.upright
 
 

@@ -3,26 +3,41 @@
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import replace
 from functools import cache
 
 import pytest
-from _world_helpers import table
+from _world_helpers import hop_with_righting_torque, table, with_righting_torque
 
+from hopper_core.devices.loopback import EmulatorTransport
+from hopper_core.devices.servo_bus import (
+    OVERLOAD_AFTER_S,
+    OVERLOAD_TORQUE_FACTOR,
+    ServoBusEmulator,
+)
+from hopper_core.drivers.servo_bus import Command, ServoBusDriver
+from hopper_core.drivers.servo_config import BusSettings
 from hopper_core.dynamics import HopResult, RestPose, RestState, simulate_hop
 from hopper_core.errors import CommandError, ConfigError
 from hopper_core.params import HopperParams
+from hopper_core.protocol import control_table as ct
+from hopper_core.protocol.cds5500 import StatusError
 from hopper_core.robot import (
     MODE_JOINT,
     MODE_WHEEL,
     NO_LOAD_SPEED_RAD_S,
     NOMINAL_VOLTAGE_V,
     STALL_TORQUE_NM,
+    ServoReading,
+    ServoRole,
     ServoSetpoint,
     ServoTable,
 )
 from hopper_core.robot import DigitalInput as DI  # noqa: N817
+from hopper_core.timebase import ManualClock
 from hopper_core.world import (
+    EmulatedServos,
     HopperWorld,
     JumpPendingError,
     JumpRecord,
@@ -257,33 +272,172 @@ def test_a_righting_the_mechanics_refuse_leaves_the_robot_down() -> None:
     assert not world.upright and not world.digital_inputs() & DI.UPRIGHT
 
 
-def test_a_weaker_righting_servo_cannot_right_what_needs_more_torque() -> None:
-    t = table(stroke_s=2.0)
-    entries = list(t.servos)
-    i = next(k for k, c in enumerate(entries) if c.id == 3)
-    plan = _hop(1.0).rest.righting  # type: ignore[union-attr]
-    assert plan is not None and plan.success
-    # A table whose righting servo may give less torque than this righting needs.
-    weak = replace(entries[i], max_torque=0.9 * plan.peak_torque_nm / STALL_TORQUE_NM)
-    entries[i] = weak
-    weak_table = ServoTable(tuple(entries), "weak righting servo")
-    world = HopperWorld(
-        weak_table,
-        StandInServos(weak_table),
-        params=WorldParams(tumble_to_rest=True),
-        predict=predict,
-    )
+def _charged(world: HopperWorld, level: float) -> HopperWorld:
+    """Retract, then charge ``world`` to ``level`` and stop the screw."""
     screw(world, -NO_LOAD_SPEED_RAD_S)
     run_until(world, lambda: world.pawl_engaged, 5.0)
     screw(world, NO_LOAD_SPEED_RAD_S)
-    run_until(world, lambda: world.nut >= 1.0, 10.0)
+    run_until(world, lambda: world.nut >= level, 10.0)
     screw(world, 0.0)
-    _landed_down(world)
+    return world
+
+
+def _righting_reading(world: HopperWorld) -> ServoReading:
+    bank = world.servo_bank
+    assert isinstance(bank, StandInServos)
+    return next(r for r in bank.readings(world.time_s) if r.id == 3)
+
+
+def _sweep_against_a_stall(world: HopperWorld, seconds: float) -> list[tuple[float, float]]:
+    """Sweep the righting arm of a robot lying at rest for ``seconds``; per step: the time
+    since the command and the righting servo's current (A, as in _righting_servo_draw)."""
+    world.servo_bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=0.0, torque_enable=False))
+    others = _step_current_a(world)
     world.servo_bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.3))
-    draws, took = _righting_servo_draw(world, 2.0 * plan.duration_s + 1.0)
-    assert took == math.inf and not world.upright
-    # Asked for more torque than it gives, the servo stalls: full-duty current while it pushes.
-    assert draws == pytest.approx([world.params.servo_current_a] * len(draws), rel=1e-9)
+    t0 = world.time_s
+    out: list[tuple[float, float]] = []
+    while world.time_s - t0 < seconds - 1e-9:
+        current = _step_current_a(world)
+        out.append((world.time_s - t0, current - others))
+        assert not world.upright and not world.digital_inputs() & DI.UPRIGHT
+    return out
+
+
+def test_a_weaker_righting_servo_stalls_where_the_roll_asks_more_than_it_gives() -> None:
+    """The full-charge rest rolls over once, asking 1.46 N*m at its start: a righting servo
+    of 0.9 of that cannot move the robot at all. The arm stays at its rest pose (the start of
+    that roll), the servo drives at its torque limit and draws that drive's current; held so
+    for OVERLOAD_AFTER_S it raises OVERLOAD and keeps OVERLOAD_TORQUE_FACTOR of its torque."""
+    t = table(stroke_s=2.0)
+    plan = _hop(1.0).rest.righting  # type: ignore[union-attr]
+    assert plan is not None and plan.success and plan.roll_demand[0][0] == 0.0
+    weak_nm = 0.9 * plan.peak_torque_nm
+    weak = with_righting_torque(t, weak_nm)
+    world = HopperWorld(
+        weak, StandInServos(weak), params=WorldParams(tumble_to_rest=True), predict=predict
+    )
+    _landed_down(_charged(world, 1.0))
+    assert plan.stall_sweep_rad(weak_nm) == 0.0
+    assert world.righting_stall_rad == t.by_role(ServoRole.RIGHTING).pose("rest") == 0.0
+    limit = weak_nm / STALL_TORQUE_NM  # the servo's torque limit, fraction of stall torque
+    amps = world.params.servo_current_a
+    draws = _sweep_against_a_stall(world, 2.0 * plan.duration_s + 1.0)
+    assert world.servo_bank.position(3) == 0.0 and world.servo_bank.velocity(3) == 0.0
+    for since, current in draws:
+        overloaded = since > OVERLOAD_AFTER_S + 1e-9
+        drive = limit * (OVERLOAD_TORQUE_FACTOR if overloaded else 1.0)
+        assert current == pytest.approx(amps * min(1.0, 0.1 + drive), rel=1e-9), since
+    reading = _righting_reading(world)
+    assert reading.error == StatusError.OVERLOAD and reading.torque_enabled
+    assert reading.load == pytest.approx(OVERLOAD_TORQUE_FACTOR * limit, rel=1e-12)
+
+
+@cache
+def _torque_failure() -> HopResult:
+    """Charge 0.9 with a righting servo of 1.4 N*m: the model's own answer is a torque
+    failure in its second roll (the first, 0.51 N*m, it can push)."""
+    hop = hop_with_righting_torque(0.9, 1.4)
+    assert hop.rest is not None and hop.rest.righting is not None
+    return hop
+
+
+def test_a_righting_that_fails_by_torque_stops_the_arm_where_the_roll_stalls() -> None:
+    hop = _torque_failure()
+    plan = hop.rest.righting  # type: ignore[union-attr]
+    assert plan is not None and not plan.success and plan.failed_by_torque
+    assert plan.reason.startswith("roll 2 needs 1.46 N*m at the righting servo, it gives 1.40")
+    stall = plan.stall_sweep_rad()
+    assert stall == plan.roll_demand[1][0] == pytest.approx(0.444, abs=1e-3)
+    weak = with_righting_torque(table(stroke_s=2.0), 1.4)
+    bank = StandInServos(weak)
+    world = HopperWorld(
+        weak, bank, params=WorldParams(tumble_to_rest=True), predict=lambda *_a: hop
+    )
+    _landed_down(_charged(world, 0.9))
+    assert world.righting_stall_rad == pytest.approx(stall, abs=1e-15)
+    limit = 1.4 / STALL_TORQUE_NM
+    bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.3))
+    t0 = world.time_s
+    seen: list[tuple[float, float, float, int]] = []  # since, position, load, error
+    while world.time_s - t0 < 3.0:
+        world.step(DT)
+        r = _righting_reading(world)
+        seen.append((world.time_s - t0, r.position, r.load, r.error))
+        assert not world.upright and not world.digital_inputs() & DI.UPRIGHT
+    # Out at its speed limit to the stall angle (a step's rounding), then held there.
+    reach = stall / weak.by_role(ServoRole.RIGHTING).max_speed
+    stopped = [x for x in seen if x[0] > reach + DT]
+    assert all(p == pytest.approx(stall, abs=1e-12) for _, p, _, _ in stopped)
+    assert bank.velocity(3) == 0.0
+    # At its torque limit until OVERLOAD_AFTER_S against the robot, then the alarm and the
+    # torque it keeps.
+    held = [x for x in stopped if x[0] < reach + OVERLOAD_AFTER_S - DT]
+    assert held and all(load == limit and error == 0 for _, _, load, error in held)
+    alarmed = [x for x in stopped if x[3]]
+    assert alarmed[0][0] == pytest.approx(reach + OVERLOAD_AFTER_S, abs=2 * DT)
+    assert all(e == StatusError.OVERLOAD for _, _, _, e in alarmed)
+    assert alarmed[-1][2] == pytest.approx(OVERLOAD_TORQUE_FACTOR * limit, rel=1e-12)
+    # The robot is not in the way back: the arm returns to rest.
+    bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=0.0))
+    run_until(world, lambda: bank.position(3) == 0.0, 1.0)
+    assert not world.upright
+
+
+def test_the_wire_face_reports_the_stall_s_load_and_overload_to_the_driver() -> None:
+    """The same stall on the sim-wire face: the emulated CDS5500 behind the real driver stops
+    at the model's angle, and its present load (register 40) and status error byte say it."""
+    hop = _torque_failure()
+    stall = hop.rest.righting.stall_sweep_rad()  # type: ignore[union-attr]
+    weak = with_righting_torque(table(stroke_s=2.0), 1.4)
+    clock = ManualClock(100.0)
+    bus = ServoBusEmulator(weak.ids, random.Random(3), start_time=100.0)
+    world = HopperWorld(
+        weak,
+        EmulatedServos(bus, weak, origin=100.0),
+        params=WorldParams(tumble_to_rest=True),
+        predict=lambda *_a: hop,
+    )
+    driver = ServoBusDriver(
+        lambda: EmulatorTransport(bus, clock),
+        clock,
+        clock.advance,
+        BusSettings(port="emulated"),
+        list(weak.servos),
+    )
+    driver.open()
+
+    def run(seconds: float) -> None:
+        end = clock.monotonic() + seconds
+        while clock.monotonic() < end:
+            driver.step()
+            clock.advance(DT)
+            while world.time_s < clock.monotonic() - 100.0:
+                world.step(DT)
+
+    def righting() -> ServoReading:
+        return next(s for s in driver.states if s.id == 3)
+
+    world.pawl_engaged, world.crouched, world.nut = True, False, 0.9
+    driver.apply([Command(2, MODE_JOINT, goal=0.8)])
+    run(0.5)
+    assert world.jump_count == 1
+    rest = world.jumps[-1].rest
+    assert rest is not None
+    run(rest.rest_time_s)
+    assert not world.upright and not world.tumbling
+    assert world.righting_stall_rad == pytest.approx(stall, abs=1e-15)
+    driver.apply([Command(3, MODE_JOINT, goal=2.3)])
+    run(0.2 + 0.5)  # out to the stall angle, then half the overload's time against it
+    r = righting()
+    word = round(1.4 / STALL_TORQUE_NM * 1023)  # the max torque the driver wrote (EEPROM 14)
+    assert r.position == pytest.approx(stall, abs=1.0 / ct.TICKS_PER_RAD)
+    assert r.load == pytest.approx(word / 1023, abs=1e-12) and r.error == 0
+    run(OVERLOAD_AFTER_S)
+    r = righting()
+    assert r.error & StatusError.OVERLOAD and r.torque_enabled
+    assert r.position == pytest.approx(stall, abs=1.0 / ct.TICKS_PER_RAD)
+    assert abs(r.load) < 0.5 * word / 1023  # the torque it keeps after the alarm
+    assert not world.upright
 
 
 def test_self_righting_needs_the_full_sweep() -> None:

@@ -141,3 +141,46 @@ def test_the_landing_reports_its_righting() -> None:
         assert rest.righting is not None
         again = _right(1.0, run(1.0).tumble.state)
         assert again == rest.righting
+
+
+def test_each_roll_s_demand_is_where_a_servo_stalls() -> None:
+    """Per roll begun, the sweep at its start and the torque it asks: the peak is the largest;
+    a torque failure is the first roll asking more than the limit, the last one begun, and the
+    arm stalls at its start. The same figures tell where a weaker servo would stall: at the
+    start of the first roll asking more than it gives (the mechanics' own answer for it)."""
+    torque_failures = 0
+    for charge in (0.5, 1.0):
+        for pose, s in _faces(charge):
+            if pose is RestPose.UPRIGHT:
+                continue
+            full = _right(charge, s)
+            assert full.roll_demand and full.roll_demand[0][0] == 0.0
+            sweeps = [a for a, _ in full.roll_demand]
+            assert sweeps == sorted(sweeps)
+            assert full.peak_torque_nm == max(need for _, need in full.roll_demand)
+            if not full.failed_by_torque:
+                assert math.isnan(full.stall_sweep_rad())
+            for share in (0.6, 0.8, 0.95):
+                limit = share * full.peak_torque_nm
+                weak = _right(charge, s, torque_limit_nm=limit)
+                if not weak.failed_by_torque:
+                    continue
+                torque_failures += 1
+                first = next(i for i, (_, need) in enumerate(weak.roll_demand) if need > limit)
+                assert first == len(weak.roll_demand) - 1  # it ends the attempt
+                assert weak.reason.startswith(f"roll {first + 1} needs ")
+                assert weak.stall_sweep_rad() == weak.roll_demand[first][0]
+                if weak.roll_demand[: first + 1] == full.roll_demand[: first + 1]:  # same way
+                    assert full.stall_sweep_rad(limit) == weak.stall_sweep_rad()
+    assert torque_failures >= 3, "too few torque failures: the checks above say little"
+
+
+def test_a_stall_in_a_later_roll_is_past_the_sweep_of_the_rolls_before() -> None:
+    """Charge 0.9 on its side with a servo of 1.4 N*m: the first roll (0.51 N*m) goes, the
+    second (1.46 N*m) stalls the arm 0.44 rad into its sweep."""
+    _, s = next((p, s) for p, s in _faces(0.9) if p is RestPose.ON_SIDE)
+    weak = _right(0.9, s, torque_limit_nm=1.4)
+    assert weak.failed_by_torque and weak.reason.startswith("roll 2 needs 1.46 N*m")
+    assert weak.roll_demand[0][1] < 1.4 < weak.roll_demand[1][1]
+    assert weak.stall_sweep_rad() == weak.roll_demand[1][0] == pytest.approx(0.444, abs=1e-3)
+    assert weak.stall_sweep_rad(2.0) != weak.stall_sweep_rad(2.0)  # NaN: 2 N*m would push it

@@ -27,6 +27,7 @@ from hopper_core.cycle.machine import (
     TransitionRefusedError,
 )
 from hopper_core.errors import CommandError, ConfigError
+from hopper_core.protocol.cds5500 import StatusError
 from hopper_core.robot import (
     MODE_JOINT,
     MODE_WHEEL,
@@ -56,6 +57,7 @@ class CycleConfig:
     pawl_trip_rad: float
     righting_rest_rad: float
     righting_sweep_rad: float
+    righting_max_torque: float  # the righting servo's torque limit, fraction of stall torque
     steering_min_rad: float
     steering_max_rad: float
     steering_ratio: float  # robot yaw per rad of steering servo
@@ -78,10 +80,21 @@ class CycleConfig:
         "s",
         "after a hop whose landing the model predicted: the righting arm at the end of its "
         "sweep this long beyond twice the predicted roll time (0 when it predicted the pose "
-        "cannot be righted), with the tilt switch still off = the righting failed "
-        "(FAULT_SELF_RIGHTING, with what the servo and the switch said)",
+        "cannot be righted), with the tilt switch still off = the righting failed; and in any "
+        "self-righting: the arm short of its sweep pose without progress this long, its servo "
+        "at its torque limit (righting_stall_load) or reporting OVERLOAD, the switch off = it "
+        "stalled against the robot (both FAULT_SELF_RIGHTING, with what the servo and the "
+        "switch said)",
         0.05,
         60.0,
+    )
+    righting_stall_load: float = param(
+        0.95,
+        "1",
+        "the righting servo's present load at or above this share of its torque limit = "
+        "pushing with all it has (a stall when the arm makes no progress)",
+        0.5,
+        1.0,
     )
     righting_tolerance_rad: float = param(
         0.05, "rad", "the righting servo within this of its sweep pose = at the end", 1e-3, 0.5
@@ -126,6 +139,7 @@ class CycleConfig:
             pawl_trip_rad=pawl.pose("trip"),
             righting_rest_rad=righting.pose("rest"),
             righting_sweep_rad=righting.pose("sweep"),
+            righting_max_torque=righting.max_torque,
             steering_min_rad=steering.min_angle,
             steering_max_rad=steering.max_angle,
             steering_ratio=steering.ratio,
@@ -159,6 +173,10 @@ class Sensors:
     #: The righting servo's angle, rad (NaN = unknown: a failed righting is then only seen by
     #: the timeout).
     righting_rad: float = math.nan
+    #: The righting servo's present load, a signed fraction of its stall torque (NaN = unknown).
+    righting_load: float = math.nan
+    #: The righting servo's status error bits (:class:`~hopper_core.protocol.cds5500.StatusError`).
+    righting_error: int = 0
 
 
 class ScrewTurn:
@@ -252,6 +270,9 @@ class _Run:
     righted: bool = False
     arm_at_end_s: float = math.nan  # when the righting arm reached its sweep end (node time)
     righting_s: float = math.nan  # the model's roll time once the arm is out (NaN = none)
+    righting_reason: str = ""  # the model's words on why the righting cannot succeed
+    arm_best_rad: float = math.nan  # the arm's furthest along its sweep so far (rad from rest)
+    arm_progress_s: float = math.nan  # when it last got further by the tolerance (node time)
     stages: list[str] = field(default_factory=list)
     #: The operator overrode the energy planner for this run: its charge steps ignore
     #: ``Sensors.energy_ok`` (the supervisor event-logs the override with the planner's words).
@@ -419,10 +440,13 @@ class CycleController:
         ]
         return min(ends), max(ends)
 
-    def set_prediction(self, flight_s: float, righting_s: float = math.nan) -> None:
+    def set_prediction(
+        self, flight_s: float, righting_s: float = math.nan, righting_reason: str = ""
+    ) -> None:
         """The model's predicted flight time for the coming release (lets the pawl trip) and,
         if it predicts the robot down and rightable, how long the roll takes once the arm is
-        out (s; NaN = no such prediction)."""
+        out (s; NaN = no such prediction); ``righting_reason``: the model's words when it
+        predicts a righting that cannot succeed (a fault's text carries them)."""
         if self._run is None:
             raise CommandError("no operation waits for a prediction")
         if not (math.isfinite(flight_s) and flight_s >= 0.0):
@@ -431,6 +455,7 @@ class CycleController:
         self._run.righting_s = (
             righting_s if math.isfinite(righting_s) and righting_s >= 0 else math.nan
         )
+        self._run.righting_reason = righting_reason
 
     def abort(self, sensors: Sensors, reason: str, code: ErrorCode = ErrorCode.ABORTED) -> Phase:
         """Stop the operation and hold; raises TransitionRefusedError during a jump. The
@@ -605,12 +630,15 @@ class CycleController:
             if s.upright and not run.righted:
                 run.righted = True
                 self._command(self._joint(c.righting_id, c.righting_rest_rad))
+            stalled = "" if run.righted else self._righting_stalled(s, run)
             if run.righted:
                 self._fire(Event.RIGHTED, s)
                 self._finish(
                     ErrorCode.NONE,
                     "hopped, landed and righted" if run.operation is Operation.HOP else "upright",
                 )
+            elif stalled:
+                self._fault(s, stalled, FaultCode.SELF_RIGHTING)
             elif self._righting_failed(s, run):
                 self._fault(
                     s,
@@ -676,6 +704,48 @@ class CycleController:
 
     def _fire(self, event: Event, s: Sensors) -> None:
         self.machine.fire(event, self._inputs(s))
+
+    def _righting_stalled(self, s: Sensors, run: _Run) -> str:
+        """The fault's words when the arm has stopped short of its sweep pose: no progress
+        along its sweep for ``righting_settle_s`` while its servo drives at its torque limit or
+        reports OVERLOAD (the robot in its way is too heavy to roll); "" otherwise. The tilt
+        switch is off (the caller's branch)."""
+        c = self.config
+        if math.isnan(s.righting_rad):
+            return ""
+        sense = 1.0 if c.righting_sweep_rad >= c.righting_rest_rad else -1.0
+        along = (s.righting_rad - c.righting_rest_rad) * sense
+        if math.isnan(run.arm_best_rad) or along > run.arm_best_rad + c.righting_tolerance_rad:
+            run.arm_best_rad, run.arm_progress_s = along, s.time_s
+            return ""
+        if abs(s.righting_rad - c.righting_sweep_rad) <= c.righting_tolerance_rad:
+            return ""  # at the end of its sweep: _righting_failed judges
+        still = s.time_s - run.arm_progress_s
+        if still < c.righting_settle_s:
+            return ""
+        limit = c.righting_max_torque
+        load = abs(s.righting_load)  # NaN compares False: unknown is not at the limit
+        at_limit = load >= c.righting_stall_load * limit
+        overload = bool(s.righting_error & StatusError.OVERLOAD)
+        if not (at_limit or overload):
+            return ""
+        said = (
+            f"its present load {'at ' if at_limit else ''}{load:.2f} of its {limit:.2f} torque "
+            "limit" + (" and the OVERLOAD error bit (it cuts its torque)" if overload else "")
+        )
+        model = (
+            f": the model said {run.righting_reason}"
+            if run.righting_reason
+            else f" (the model's roll {run.righting_s:.1f} s)"
+            if math.isfinite(run.righting_s)
+            else ""
+        )
+        return (
+            f"self-righting failed: the righting arm stopped at {s.righting_rad:.2f} rad, short "
+            f"of its sweep pose {c.righting_sweep_rad:.2f} rad (no progress for {still:.1f} s), "
+            f"the righting servo reported {said}, and the tilt switch still read "
+            f"not upright: the robot is too heavy for the arm to roll{model}"
+        )
 
     def _righting_failed(self, s: Sensors, run: _Run) -> bool:
         """The arm is at the end of its sweep (by the servo's report) and has been for

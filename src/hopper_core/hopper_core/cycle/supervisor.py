@@ -665,6 +665,8 @@ class CycleSupervisor:
             righting_rad=righting.position
             if righting and righting.online and math.isfinite(righting.position)
             else math.nan,
+            righting_load=righting.load if righting and righting.online else math.nan,
+            righting_error=righting.error if righting and righting.online else 0,
         )
 
     # ----- start-up -------------------------------------------------------------------------
@@ -994,10 +996,12 @@ class CycleSupervisor:
             if ctl.awaiting_prediction:
                 rest = result.rest
                 roll = math.nan  # no landing model: only the timeout judges a righting
+                why = ""
                 if rest is not None and rest.righting is not None:
                     # A pose the model says the arm cannot right: 0, fault once it is out.
                     roll = rest.righting.duration_s if rest.righting.success else 0.0
-                ctl.set_prediction(ballistic_flight_time_s(result), roll)
+                    why = rest.righting.reason
+                ctl.set_prediction(ballistic_flight_time_s(result), roll, why)
         except Exception as e:
             self.refuse(t, f"takeoff prediction failed: {type(e).__name__}: {e}")
             if sensors is not None:

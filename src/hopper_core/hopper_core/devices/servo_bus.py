@@ -29,6 +29,13 @@ the host's UART reads the mix. Decisions on what the sources leave open (docs/br
 * A servo's UART keeps a byte with a framing error (the parser sees it); the host's Linux tty
   in raw mode without ``IGNPAR``/``PARMRK`` reads such a byte as ``0x00``, as modelled here.
 * A servo does not hear another servo's status packets.
+* OVERLOAD (status bit 5): set when an outside torque beyond the servo's torque back-drives it,
+  and when it has driven into a stop at its torque limit, not moving, for
+  :data:`OVERLOAD_AFTER_S` (the manual says when the load "cannot be controlled" and gives no
+  time; a stall held for a second, not a start's peak). Then the servo keeps
+  :data:`OVERLOAD_TORQUE_FACTOR` of its torque instead of switching it off (the CDS's
+  behaviour; the alarm shutdown register does not free it for overload) until torque enable
+  is written again or the power is cycled; the alarm LED (register 17) has no face here.
 """
 
 from __future__ import annotations
@@ -54,6 +61,9 @@ PHYSICS_DT = 0.004  # s, the servo's internal 250 Hz loop
 THERMAL_TIME_CONSTANT = 120.0  # s
 STALL_TEMPERATURE_RISE = 60.0  # degC above ambient at continuous full duty
 OVERLOAD_TORQUE_FACTOR = 0.2  # fraction of max torque kept after an overload alarm
+#: Time a servo drives into a stop at its torque limit before its OVERLOAD alarm, s
+#: (emulator's decision, see the module docstring).
+OVERLOAD_AFTER_S = 1.0
 ACCEL_UNIT = 2.0  # rad/s^2 per unit of registers 34/35 (0 = unlimited)
 BACKDRIVE_FACTOR = 0.2  # free (torque off) output speed per unit of external/stall torque
 #: Longest extra wait of a servo's reply after its return delay, s (emulator's decision; the
@@ -200,6 +210,7 @@ class EmulatedServo:
         self._angle_limit_error = False
         self._overload = False
         self._overheat_latched = False
+        self._stalled_s = 0.0  # time driven into a stop at the torque limit
         #: When the last EEPROM write was applied (s); the bus's deaf-window fault uses it.
         self.eeprom_written_at = -math.inf
         self.power_cycles = 0
@@ -254,6 +265,7 @@ class EmulatedServo:
         self._registered = None
         self._overload = False
         self._overheat_latched = False
+        self._stalled_s = 0.0
         self._angle_limit_error = False
         self.power_cycles += 1
         self._sync_registers()
@@ -361,6 +373,7 @@ class EmulatedServo:
             # writing torque enable again clears the latched overload/overheat reductions
             self._overload = False
             self._overheat_latched = False
+            self._stalled_s = 0.0
         if goal_written and not self.wheel_mode:
             goal = self.get("goal_position")
             lo, hi = self.get("cw_angle_limit"), self.get("ccw_angle_limit")
@@ -402,11 +415,23 @@ class EmulatedServo:
             if abs(self.angle) > limit:
                 self.angle = math.copysign(limit, self.angle)
                 self.velocity = 0.0
+        blocked = False
         if self.stops is not None:
             lo, hi = self.stops
             if not lo <= self.angle <= hi:
+                # Driving into the stop (not pushed there): the position loop never gets
+                # there, the drive saturates at the torque limit.
+                blocked = u_max > 0.0 and (u > 0.0 if self.angle > hi else u < 0.0)
                 self.angle = min(max(self.angle, lo), hi)
                 self.velocity = 0.0
+        if blocked:
+            u = math.copysign(u_max, u)
+            self._stalled_s += dt
+            if self._stalled_s >= OVERLOAD_AFTER_S - 1e-12:
+                self._overload = True
+        else:
+            self._stalled_s = 0.0
+        self.duty = u
         rise = STALL_TEMPERATURE_RISE * u * u
         self.temperature += (self.ambient_temperature + rise - self.temperature) * (
             dt / THERMAL_TIME_CONSTANT

@@ -146,6 +146,9 @@ class RightingResult:
     ``com_shift_m``: the COM's ground displacement along the heading when it is upright (m);
     ``charge_as``: the charge the righting servo draws from the battery over ``duration_s``
     (A·s; ``energy_j`` is it at the arm's supply voltage), what a simulated world's pack gives.
+    ``roll_demand``: per roll the arm began (the one that failed too), the servo's sweep at
+    the roll's start (rad from where the arm starts) and the largest torque the roll asked of
+    the servo (N·m); :meth:`stall_sweep_rad` reads where a servo stalls from it.
     """
 
     success: bool
@@ -158,12 +161,28 @@ class RightingResult:
     rolls: int
     com_shift_m: float
     charge_as: float
+    roll_demand: tuple[tuple[float, float], ...] = ()
 
     @property
     def mean_current_a(self) -> float:
         """The righting servo's mean current over the righting (or the attempt), A; 0 when
         it takes no time."""
         return self.charge_as / self.duration_s if self.duration_s > 0.0 else 0.0
+
+    @property
+    def failed_by_torque(self) -> bool:
+        """The righting failed because a roll asked more torque than ``torque_limit_nm``
+        (not because the arm's range ran out)."""
+        return not self.success and self.peak_torque_nm > self.torque_limit_nm
+
+    def stall_sweep_rad(self, limit_nm: float | None = None) -> float:
+        """The servo's sweep (rad from where the arm starts) at which a servo giving
+        ``limit_nm`` (default ``torque_limit_nm``) stalls against the roll: the start of the
+        first roll that asks more. About its fixed pivot a roll asks the most at its start
+        (the COM swings toward over the pivot, its lever shrinks), so the arm stops there.
+        NaN: no roll asks more than that."""
+        limit = self.torque_limit_nm if limit_nm is None else limit_nm
+        return next((sweep for sweep, need in self.roll_demand if need > limit), math.nan)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -106,6 +106,8 @@ class _Attempt:
     rolls: int = 0
     com_x: float = 0.0
     sweep_rad: float = 0.0
+    #: Per roll begun: the sweep at its start (rad) and the largest torque it asked (N·m).
+    demand: list[tuple[float, float]] = field(default_factory=list)
 
 
 def _world(body: RigidOutline, s: FloatArray) -> FloatArray:
@@ -169,12 +171,16 @@ def _roll(  # noqa: PLR0917
         if 1e-9 < da < alpha_end:
             alpha_end = da
     gain = arm.reduction * arm.efficiency
+    att.demand.append((att.sweep_rad, 0.0))
     for k in range(ROLL_STEPS):
         # Midpoint of each slice of the roll: torque, servo speed, current.
         a = alpha_end * (k + 0.5) / ROLL_STEPS
         sk = _rotate_about(s, V, d * a)
         torque = m * g * abs(float(sk[0] - V[0])) / gain
         att.peak_nm = max(att.peak_nm, torque)
+        start, need = att.demand[-1]
+        if torque > need:
+            att.demand[-1] = (start, torque)
         if torque > limit:
             att.reason = (
                 f"roll {att.rolls + 1} needs {torque:.2f} N*m at the righting servo, it gives "
@@ -322,4 +328,5 @@ def self_right(
         rolls=best.rolls,
         com_shift_m=float(best.com_x - s0[0]) if best.success else 0.0,
         charge_as=float(best.charge_as),
+        roll_demand=tuple((float(a), float(b)) for a, b in best.demand),
     )

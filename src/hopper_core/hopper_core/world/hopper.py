@@ -30,8 +30,14 @@ and obeys servo setpoints, so the onboard nodes run unchanged against it. Its ph
   that cannot succeed leaves the robot down (the UPRIGHT input stays off). While it rights,
   the righting servo draws the mechanics' current from the pack (their charge over their
   time, :attr:`~hopper_core.dynamics.RightingResult.mean_current_a`), not its ordinary
-  speed-share; one asked for more torque than it gives is stalled and draws its full-duty
-  current while its arm is out; a failed righting within its torque (the arm's range ran
+  speed-share. One asked for more torque than this table's servo gives stalls: the robot
+  lies in the arm's way as a hard stop at the angle where the mechanics say the needed
+  torque first exceeds the servo's (the start of that roll,
+  :meth:`~hopper_core.dynamics.RightingResult.stall_sweep_rad`, from the arm's rest pose),
+  so the servo stops there short of its goal, drives into it at its torque limit (its
+  present load) and raises its OVERLOAD alarm as a CDS5500 does
+  (:class:`~hopper_core.world.actuators.StandInServos`, or the wire emulator's servo); it
+  draws the current of that drive. A failed righting within its torque (the arm's range ran
   out) draws the attempt's current for the attempt's time, then holds. **Steering** turns
   the robot on its foot with the steering servo.
 * **Power**: the servos, the electronics and the board's heater draw current from a LiPo
@@ -308,7 +314,10 @@ class HopperWorld:
         self.servo_bank = servos
         self._screw = table.by_role(ServoRole.SCREW).id
         self._pawl = table.by_role(ServoRole.PAWL).id
-        self._righting = table.by_role(ServoRole.RIGHTING).id
+        righting = table.by_role(ServoRole.RIGHTING)
+        self._righting = righting.id
+        #: Where the righting arm's sweep starts (the mechanics' sweeps count from there).
+        self._righting_rest_rad = righting.pose("rest")
         steering = table.by_role(ServoRole.STEERING)
         self._steering = steering.id
         self._steering_ratio = steering.ratio
@@ -336,6 +345,9 @@ class HopperWorld:
         #: or righted by the servo angle alone).
         self._down: RestState | None = None
         self._righting_since: float | None = None
+        #: The righting arm's angle where the robot, too heavy for it to roll, stops it (rad;
+        #: None: nothing in its way).
+        self.righting_stall_rad: float | None = None
         #: The righting servo's current while the righting mechanics drive it (A; None: its
         #: ordinary speed-share of the servo power model).
         self._righting_draw_a: float | None = None
@@ -647,24 +659,28 @@ class HopperWorld:
                 self.upright = True
             return
         plan = down.righting
+        bank = self.servo_bank
+        torque_on = bank.torque_enabled(self._righting)
+        if self.righting_stall_rad is not None:
+            # The arm against a robot it cannot roll (a stop in its way): the robot stays down;
+            # the servo draws the current of its drive, full duty at its torque limit (less
+            # once the overload alarm has cut its torque), as the servo power model's share.
+            if torque_on:
+                duty = max(
+                    abs(bank.load(self._righting)),
+                    abs(bank.velocity(self._righting)) / NO_LOAD_SPEED_RAD_S,
+                )
+                self._righting_draw_a = self.params.servo_current_a * min(1.0, 0.1 + duty)
+            return
         if arm_rad < RIGHTING_START_RAD:
             self._righting_since = None  # the arm is back at rest: a new sweep starts over
             return
         if self._righting_since is None:
             self._righting_since = self._time_s
-        torque_on = self.servo_bank.torque_enabled(self._righting)
-        can = (
-            plan is not None
-            and plan.success
-            and plan.peak_torque_nm <= self._righting_limit_nm
-            and torque_on
-        )
+        can = plan is not None and plan.success and torque_on
         elapsed = self._time_s - self._righting_since
-        if plan is not None and torque_on:
-            if plan.peak_torque_nm > self._righting_limit_nm:
-                self._righting_draw_a = self.params.servo_current_a  # stalled against the roll
-            elif elapsed < plan.duration_s:
-                self._righting_draw_a = plan.mean_current_a
+        if plan is not None and torque_on and elapsed < plan.duration_s:
+            self._righting_draw_a = plan.mean_current_a
         if (
             can
             and plan is not None
@@ -677,6 +693,24 @@ class HopperWorld:
             self.y_m += plan.com_shift_m * math.sin(self.heading_rad)
             self._down = None
             self._righting_since = None
+
+    def _place_righting_stop(self) -> None:
+        """The robot at rest: in the righting arm's way where the mechanics say this table's
+        servo stalls against it (see the module docstring), or out of it."""
+        down = self._down
+        plan = None if down is None else down.righting
+        stall = math.nan
+        if plan is not None and plan.peak_torque_nm > self._righting_limit_nm:
+            stall = plan.stall_sweep_rad(self._righting_limit_nm)
+            if math.isnan(stall):
+                stall = 0.0  # a result without its per-roll figures: the first roll asks it
+        bank = self.servo_bank
+        if math.isfinite(stall):
+            self.righting_stall_rad = self._righting_rest_rad + stall
+            bank.set_stops(self._righting, (-math.inf, self.righting_stall_rad))
+        elif self.righting_stall_rad is not None:
+            self.righting_stall_rad = None
+            bank.set_stops(self._righting, None)
 
     @property
     def screw_still(self) -> bool:
@@ -798,6 +832,7 @@ class HopperWorld:
                 self._down = None
             self._righting_since = None
             self._jump_timeline = None
+            self._place_righting_stop()
 
     def _power(self, dt_s: float, voltage_v: float) -> None:
         """The pack over ``dt_s``: the panel's current in, the loads' out, within the LiPo's
