@@ -369,6 +369,7 @@ def test_a_righting_that_fails_by_torque_stops_the_arm_where_the_roll_stalls() -
     stopped = [x for x in seen if x[0] > reach + DT]
     assert all(p == pytest.approx(stall, abs=1e-12) for _, p, _, _ in stopped)
     assert bank.velocity(3) == 0.0
+    assert not world.at_rest  # pushing: its drive and its alarm's time run on (no rest)
     # At its torque limit until OVERLOAD_AFTER_S against the robot, then the alarm and the
     # torque it keeps.
     held = [x for x in stopped if x[0] < reach + OVERLOAD_AFTER_S - DT]
@@ -380,7 +381,8 @@ def test_a_righting_that_fails_by_torque_stops_the_arm_where_the_roll_stalls() -
     # The robot is not in the way back: the arm returns to rest.
     bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=0.0))
     run_until(world, lambda: bank.position(3) == 0.0, 1.0)
-    assert not world.upright
+    world.step(DT)
+    assert not world.upright and world.at_rest
 
 
 def test_the_wire_face_reports_the_stall_s_load_and_overload_to_the_driver() -> None:
@@ -449,6 +451,34 @@ def test_self_righting_needs_the_full_sweep() -> None:
     assert not world.upright
     world.servo_bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.1))
     run_until(world, lambda: world.upright, 2.0)
+
+
+def test_a_joint_servo_follows_the_motor_law_under_a_load_and_its_torque_limit() -> None:
+    """Joint mode as wheel mode: the drive is clipped to the torque limit, a load slows the
+    output, one beyond the torque back-drives it (OVERLOAD at once); no torque, no motion."""
+    t = table()
+    bank = StandInServos(t)
+    speed = t.by_role(ServoRole.RIGHTING).max_speed
+    bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.0))
+    bank.step(DT)
+    assert bank.velocity(3) == pytest.approx(speed, rel=1e-12)
+    assert bank.load(3) == pytest.approx(speed / NO_LOAD_SPEED_RAD_S, rel=1e-12)
+    bank.set_load(3, -0.5 * STALL_TORQUE_NM)  # against the motion, half the stall torque
+    bank.step(DT)
+    assert bank.velocity(3) == pytest.approx(0.5 * NO_LOAD_SPEED_RAD_S, rel=1e-12)
+    assert bank.load(3) == 1.0 and bank.error(3) == 0
+    bank.set_load(3, -1.2 * STALL_TORQUE_NM)  # more than it gives: turned back
+    x = bank.position(3)
+    bank.step(DT)
+    assert bank.position(3) < x and bank.error(3) == StatusError.OVERLOAD
+    bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.0, torque_enable=False))
+    bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=2.0))  # torque on again: cleared
+    bank.set_load(3, 0.0)
+    assert bank.error(3) == 0
+    bank.command(ServoSetpoint(id=3, mode=MODE_JOINT, goal=-2.0, torque_limit=0.0))
+    x = bank.position(3)
+    bank.step(DT)
+    assert bank.position(3) == x and bank.velocity(3) == 0.0
 
 
 def test_screw_refuses_joint_mode_and_unknown_servos_are_refused() -> None:

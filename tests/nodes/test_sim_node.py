@@ -97,7 +97,14 @@ def test_obeys_servo_commands_and_refuses_bad_ones(
     executor.add_node(sim)
     executor.add_node(probe)
     assert spin_until(executor, lambda: bool(states), 10.0)
-    good = ServoCommand(id=4, mode=ServoCommand.MODE_JOINT, goal=0.8, speed=2.0, torque_enable=True)
+    good = ServoCommand(
+        id=4,
+        mode=ServoCommand.MODE_JOINT,
+        goal=0.8,
+        speed=2.0,
+        torque_limit=math.nan,
+        torque_enable=True,
+    )
     bad = ServoCommand(id=4, mode=ServoCommand.MODE_JOINT, goal=math.nan, torque_enable=True)
     unknown = ServoCommand(id=42, mode=ServoCommand.MODE_JOINT, goal=0.0, torque_enable=True)
     pub.publish(sign(ServoCommands(commands=[good]), names.SERVO_COMMANDS, key="node"))
@@ -160,7 +167,9 @@ def test_sim_time_waits_for_the_takeoff_and_the_executor_does_not(
     # Armed at 0.7, then the pawl tripped over the topic, as the cycle would.
     world = sim.world
     world.pawl_engaged, world.crouched, world.nut = True, False, 0.7
-    trip = ServoCommand(id=2, mode=ServoCommand.MODE_JOINT, goal=0.8, torque_enable=True)
+    trip = ServoCommand(
+        id=2, mode=ServoCommand.MODE_JOINT, goal=0.8, torque_limit=math.nan, torque_enable=True
+    )
     pub.publish(sign(ServoCommands(commands=[trip]), names.SERVO_COMMANDS, key="node"))
     assert spin_until(executor, lambda: sim.sim.jump_pending, 10.0)
     request = world.pending_jump
@@ -272,7 +281,9 @@ def test_the_takeoff_is_computed_ahead_while_armed_and_used_at_the_release(
     assert spin_until(executor, lambda: asked == [0.5], 10.0)
     world.nut = 0.7  # charged further: the takeoff ahead follows the charge
     assert spin_until(executor, lambda: asked == [0.5, 0.7], 10.0)
-    trip = ServoCommand(id=2, mode=ServoCommand.MODE_JOINT, goal=0.8, torque_enable=True)
+    trip = ServoCommand(
+        id=2, mode=ServoCommand.MODE_JOINT, goal=0.8, torque_limit=math.nan, torque_enable=True
+    )
     pub.publish(sign(ServoCommands(commands=[trip]), names.SERVO_COMMANDS, key="node"))
     assert spin_until(executor, lambda: world.jump_count == 1, 20.0)
     assert asked == [0.5, 0.7]  # the release took the result computed ahead

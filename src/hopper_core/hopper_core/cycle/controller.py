@@ -173,7 +173,8 @@ class Sensors:
     #: The righting servo's angle, rad (NaN = unknown: a failed righting is then only seen by
     #: the timeout).
     righting_rad: float = math.nan
-    #: The righting servo's present load, a signed fraction of its stall torque (NaN = unknown).
+    #: The righting servo's present load as read (a signed fraction of the CDS5500's full
+    #: scale, the stall torque; at most its table max_torque). NaN = unknown.
     righting_load: float = math.nan
     #: The righting servo's status error bits (:class:`~hopper_core.protocol.cds5500.StatusError`).
     righting_error: int = 0

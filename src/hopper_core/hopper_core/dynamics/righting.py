@@ -16,6 +16,11 @@ faces). Rolls repeat until the robot rests on its sole. It fails when the torque
 exceeds the servo's limit (stall torque :data:`~hopper_core.robot.STALL_TORQUE_NM` × the
 table's ``max_torque``), or when the arm's sweep (n × the roll angle, summed over the rolls)
 exceeds the servo's joint range. Both roll directions are tried; the cheaper success wins.
+About its fixed pivot a roll asks the most torque at its start (the COM swings toward over V,
+its lever shrinks), so a servo that cannot give it stalls the arm where that roll begins: the
+result's ``roll_demand`` (each roll's sweep at its start and the torque it asks) says where,
+for this servo and for a weaker one (:meth:`~hopper_core.dynamics.RightingResult.stall_sweep_rad`;
+the simulated world stops its righting arm there).
 
 Time: the push along the CDS5500's linear torque–speed line (no-load
 :data:`~hopper_core.robot.NO_LOAD_SPEED_RAD_S` at 0 torque, 0 at stall, capped by the table's

@@ -141,7 +141,8 @@ class StandInServos:
             s.stalled_s = 0.0
         s.torque_enabled = sp.torque_enable
         if not math.isnan(sp.torque_limit):
-            s.torque_limit = sp.torque_limit
+            # A share of the table's max torque, as the driver writes it (EEPROM 14).
+            s.torque_limit = sp.torque_limit * cal.max_torque
 
     def power_off(self) -> None:
         """The supply cut (or back): every servo limp, its torque off (the RAM's default)."""
@@ -311,6 +312,8 @@ class EmulatedServos:
         self.bus.servos[servo_id].external_torque = torque_nm * self.table.by_id(servo_id).direction
 
     def set_stops(self, servo_id: int, stops: tuple[float, float] | None) -> None:
+        """The emulated servo's :attr:`~hopper_core.devices.servo_bus.EmulatedServo.stops`
+        (raw frame), replacing any it had."""
         servo = self.bus.servos[servo_id]
         if stops is None:
             servo.stops = None

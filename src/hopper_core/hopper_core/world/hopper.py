@@ -891,12 +891,16 @@ class HopperWorld:
     # ----- the long-horizon mode ------------------------------------------------------------
     @property
     def at_rest(self) -> bool:
-        """Still: on the ground, no jump pending or playing, no servo turning."""
+        """Still: on the ground, no jump pending or playing, no servo turning, and the
+        righting arm not pushing against a robot it cannot roll (its drive and its overload
+        alarm's time run on: a rest would hold them)."""
         if self.airborne or self.tumbling or self._pending is not None:
             return False
         if self._jump_timeline is not None:
             return False
         bank = self.servo_bank
+        if self.righting_stall_rad is not None and bank.load(self._righting) != 0.0:
+            return False
         return all(bank.velocity(sid) == 0.0 for sid in self._servo_ids)
 
     @property
