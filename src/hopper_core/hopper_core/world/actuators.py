@@ -72,6 +72,7 @@ class _Servo:
 
     __slots__ = (
         "drive",
+        "free",
         "goal",
         "hi",
         "lo",
@@ -102,6 +103,7 @@ class _Servo:
         self.hi = math.inf
         self.overload = False  # the OVERLOAD alarm, latched until torque is enabled again
         self.stalled_s = 0.0  # time driven into a stop at the torque limit, s
+        self.free = True  # no load and no stops (the joint step's fast path)
 
 
 class StandInServos:
@@ -178,14 +180,22 @@ class StandInServos:
                     s.velocity = 0.0
                 s.position += s.velocity * dt_s
             else:
-                self._joint_step(s, dt_s)
+                error = s.goal - s.position
+                max_step = s.speed_limit * dt_s
+                move = -max_step if error < -max_step else max_step if error > max_step else error
+                u = move / dt_s / NO_LOAD_SPEED_RAD_S
+                lim = s.torque_limit
+                if s.free and not s.overload and -lim <= u <= lim:  # nothing in its way
+                    s.position += move
+                    s.velocity = move / dt_s
+                    s.drive = u
+                    s.stalled_s = 0.0
+                else:
+                    self._joint_step(s, dt_s, move)
 
     @staticmethod
-    def _joint_step(s: _Servo, dt_s: float) -> None:
-        """Joint mode: toward the goal at the speed limit, within the torque and the stops."""
-        error = s.goal - s.position
-        max_step = s.speed_limit * dt_s
-        move = -max_step if error < -max_step else max_step if error > max_step else error
+    def _joint_step(s: _Servo, dt_s: float, move: float) -> None:
+        """Joint mode under a load, against a stop or the torque limit: the motor law."""
         lim = s.torque_limit * (OVERLOAD_TORQUE_FACTOR if s.overload else 1.0)
         ext = s.load_nm / STALL_TORQUE_NM
         u = move / dt_s / NO_LOAD_SPEED_RAD_S - ext
@@ -237,11 +247,14 @@ class StandInServos:
         return int(StatusError.OVERLOAD) if self._servos[servo_id].overload else 0
 
     def set_load(self, servo_id: int, torque_nm: float) -> None:
-        self._servos[servo_id].load_nm = torque_nm
+        s = self._servos[servo_id]
+        s.load_nm = torque_nm
+        s.free = s.load_nm == 0.0 and s.lo == -math.inf and s.hi == math.inf
 
     def set_stops(self, servo_id: int, stops: tuple[float, float] | None) -> None:
         s = self._servos[servo_id]
         s.lo, s.hi = (-math.inf, math.inf) if stops is None else stops
+        s.free = s.load_nm == 0.0 and s.lo == -math.inf and s.hi == math.inf
 
     def set_supply(self, voltage_v: float) -> None:
         self.supply_v = voltage_v
