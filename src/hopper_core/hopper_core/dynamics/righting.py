@@ -16,6 +16,11 @@ faces). Rolls repeat until the robot rests on its sole. It fails when the torque
 exceeds the servo's limit (stall torque :data:`~hopper_core.robot.STALL_TORQUE_NM` × the
 table's ``max_torque``), or when the arm's sweep (n × the roll angle, summed over the rolls)
 exceeds the servo's joint range. Both roll directions are tried; the cheaper success wins.
+About its fixed pivot a roll asks the most torque at its start (the COM swings toward over V,
+its lever shrinks), so a servo that cannot give it stalls the arm where that roll begins: the
+result's ``roll_demand`` (each roll's sweep at its start and the torque it asks) says where,
+for this servo and for a weaker one (:meth:`~hopper_core.dynamics.RightingResult.stall_sweep_rad`;
+the simulated world stops its righting arm there).
 
 Time: the push along the CDS5500's linear torque–speed line (no-load
 :data:`~hopper_core.robot.NO_LOAD_SPEED_RAD_S` at 0 torque, 0 at stall, capped by the table's
@@ -28,7 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -106,6 +111,8 @@ class _Attempt:
     rolls: int = 0
     com_x: float = 0.0
     sweep_rad: float = 0.0
+    #: Per roll begun: the sweep at its start (rad) and the largest torque it asked (N·m).
+    demand: list[tuple[float, float]] = field(default_factory=list)
 
 
 def _world(body: RigidOutline, s: FloatArray) -> FloatArray:
@@ -169,12 +176,16 @@ def _roll(  # noqa: PLR0917
         if 1e-9 < da < alpha_end:
             alpha_end = da
     gain = arm.reduction * arm.efficiency
+    att.demand.append((att.sweep_rad, 0.0))
     for k in range(ROLL_STEPS):
         # Midpoint of each slice of the roll: torque, servo speed, current.
         a = alpha_end * (k + 0.5) / ROLL_STEPS
         sk = _rotate_about(s, V, d * a)
         torque = m * g * abs(float(sk[0] - V[0])) / gain
         att.peak_nm = max(att.peak_nm, torque)
+        start, need = att.demand[-1]
+        if torque > need:
+            att.demand[-1] = (start, torque)
         if torque > limit:
             att.reason = (
                 f"roll {att.rolls + 1} needs {torque:.2f} N*m at the righting servo, it gives "
@@ -322,4 +333,5 @@ def self_right(
         rolls=best.rolls,
         com_shift_m=float(best.com_x - s0[0]) if best.success else 0.0,
         charge_as=float(best.charge_as),
+        roll_demand=tuple((float(a), float(b)) for a, b in best.demand),
     )
