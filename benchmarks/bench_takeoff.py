@@ -29,10 +29,10 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from collections.abc import Callable
 
 import numpy as np
+from _timing import timed
 
 from hopper_core.bodies import DEFAULT_MU_D, DEFAULT_MU_S, EARTH_GRAVITY_MPS2
 from hopper_core.dynamics import IntegratorOptions, simulate_hop
@@ -53,16 +53,6 @@ FIRST_CALL = (
     "simulate_hop(p); t3 = time.perf_counter();"
     "print(t1 - t0, t2 - t1, t3 - t2)"
 )
-
-
-def timed(n: int, fn: Callable[[], object]) -> tuple[float, float]:
-    """(best, median) wall time in s of ``n`` calls."""
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times)
 
 
 def first_call(cache_dir: str | None) -> tuple[float, float, float]:

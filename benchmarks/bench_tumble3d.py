@@ -17,9 +17,9 @@ Run with the project venv: ``.venv/bin/python benchmarks/bench_tumble3d.py``.
 from __future__ import annotations
 
 import os
-import statistics
 import time
-from collections.abc import Callable
+
+from _timing import timed
 
 from hopper_core.bodies import DEFAULT_MU_D, DEFAULT_MU_S, EARTH_GRAVITY_MPS2
 from hopper_core.dynamics.contact_model import tumble
@@ -29,16 +29,6 @@ from hopper_core.params import load_params
 
 REPEATS = 7
 CHARGES = (0.3, 0.6, 1.0)
-
-
-def timed(n: int, fn: Callable[[], object]) -> tuple[float, float]:
-    """(best, median) wall time in s of ``n`` calls."""
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times), statistics.median(times)
 
 
 def row(name: str, best_median: tuple[float, float]) -> None:

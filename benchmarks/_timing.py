@@ -1,0 +1,17 @@
+"""Wall-time measurement shared by the benchmarks (each a script run from this folder)."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+
+
+def timed(n: int, fn: Callable[[], object]) -> tuple[float, float]:
+    """(best, median) wall time in s of ``n`` calls."""
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), statistics.median(times)
