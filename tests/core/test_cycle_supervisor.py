@@ -80,6 +80,7 @@ class Rig:
         t = servos or table(stroke_s=STROKE_S)
         # The landing model in both: the world tumbles to rest, the odometry follows it.
         tumble = bool(config.setdefault("odometry_from_rest", True))
+        config.setdefault("rest_table_dir", "")  # no table kept in the home folder by a test
         self.world = HopperWorld(
             t, StandInServos(t), params=WorldParams(tumble_to_rest=tumble), predict=predict
         )
@@ -322,6 +323,36 @@ def test_a_hop_by_range_plans_the_charge_first() -> None:
     assert rig.world.x_m == pytest.approx(r.x_m, abs=1e-9)
     assert r.x_m == pytest.approx(1.1, abs=1.7 * requests.CHARGE_TOLERANCE + 0.005)
     assert rig.sup.reachable_range == pytest.approx((0.995, 1.359), abs=1e-3)
+
+
+def test_the_reach_is_learnt_at_start_and_kept_for_the_next_start(tmp_path: Path) -> None:
+    """hopper/state's range reach: a supervisor with no kept table asks for it (a child's
+    job, :meth:`reach_call`), and one started later with the same folder knows it at once."""
+    rig = Rig(rest_table_dir=str(tmp_path))
+    assert rig.sup.reachable_range is None
+    assert all(math.isnan(x) for x in rig.sup.state(rig.t()).range_reach)
+    call = rig.sup.reach_call()
+    assert call is not None and call[0] is rest_plan.rest_reach
+    fn, *args = call
+    rig.sup.reach_known(fn(*args))
+    assert rig.sup.reachable_range == pytest.approx((0.995, 1.359), abs=1e-3)
+    assert rig.sup.state(rig.t()).range_reach == rig.sup.reachable_range
+    assert list(tmp_path.glob("rest-*.json"))
+    again = Rig(rest_table_dir=str(tmp_path))
+    assert again.sup.reachable_range == rig.sup.reachable_range
+    assert again.sup.reach_call() is None
+    # Without the landing model the reach is the takeoff's COM ranges; an error is logged.
+    com = Rig(odometry_from_rest=False)
+    call = com.sup.reach_call()
+    assert call is not None and call[0] is requests.com_reach
+    com.sup.reach_known(RuntimeError("child died"))
+    com.apply()
+    assert com.sup.reachable_range is None
+    assert any("child died" in text for text in com.logs("warning"))
+    fn, *args = call
+    com.sup.reach_known(fn(*args))
+    lo, hi = com.sup.reachable_range or (math.nan, math.nan)
+    assert 0.0 < lo < hi
 
 
 def test_a_hop_by_com_range_without_the_landing_model() -> None:

@@ -273,6 +273,18 @@ def reachable_range(range_of: RangeOf, low_charge: float = MIN_PLAN_CHARGE) -> t
     return range_of(low_charge), range_of(1.0)
 
 
+def com_reach(
+    params: HopperParams, gravity: float, mu_s: float, mu_d: float
+) -> tuple[float, float]:
+    """:func:`reachable_range` of the takeoff model (two hops; loads the kernel: for a child
+    process, as :func:`plan_range`)."""
+    from hopper_core.dynamics.hop import simulate_hop  # noqa: PLC0415
+
+    return reachable_range(
+        lambda c: simulate_hop(params, c, gravity, mu_s, mu_d, flight=False).range_m
+    )
+
+
 def plan_range(  # noqa: PLR0917
     params: HopperParams,
     range_m: float,

@@ -482,12 +482,14 @@ class CycleSupervisor:
                 self.reachable_range = kept.reachable()
 
     def reach_call(self) -> tuple[Any, ...] | None:
-        """The rest planner's reach to learn at start, ``fn(*args)`` for a child process (its
-        answer to :meth:`reach_known`); None when it is known already (a kept table) or range
-        hops are planned by the COM range (learnt with the first plan)."""
+        """The range planner's reach to learn at start, ``fn(*args)`` for a child process (its
+        answer to :meth:`reach_known`): the rest table's stand points with odometry_from_rest,
+        the takeoff's COM ranges without; None when it is known already (a kept table)."""
         c = self.config
-        if self.reachable_range is not None or not c.odometry_from_rest:
+        if self.reachable_range is not None:
             return None
+        if not c.odometry_from_rest:
+            return (requests.com_reach, self.hopper, c.gravity_mps2, c.mu_s, c.mu_d)
         return (
             rest_plan.rest_reach,
             self.hopper,
@@ -501,7 +503,9 @@ class CycleSupervisor:
         """The child's answer to :meth:`reach_call`: an interval, or the exception it raised
         (logged; the first range plan learns it instead)."""
         if isinstance(answer, BaseException):
-            self._log("warn", f"rest planner's reach not learnt: {type(answer).__name__}: {answer}")
+            self._log(
+                "warning", f"range planner's reach not learnt: {type(answer).__name__}: {answer}"
+            )
             return
         if not isinstance(answer, tuple) or len(answer) != 2:
             return

@@ -277,9 +277,11 @@ def rest_table(  # noqa: PLR0917
         charges = [low_charge + (1.0 - low_charge) * k / n for k in range(n + 1)]
         points = tuple(predict_rest(params, c, gravity, mu_s, mu_d) for c in charges)
         table = RestTable(gravity, mu_s, mu_d, points)
-        if cache_dir is not None:
-            disk_key = _table_key(params, gravity, mu_s, mu_d, low_charge, step)
-            _write_cached(Path(cache_dir) / f"rest-{disk_key}.json", table)
+    if cache_dir is not None:  # kept for the next process (also one this process built before)
+        disk_key = _table_key(params, gravity, mu_s, mu_d, low_charge, step)
+        path = Path(cache_dir) / f"rest-{disk_key}.json"
+        if not path.exists():
+            _write_cached(path, table)
     _TABLES[key] = table
     return table
 
