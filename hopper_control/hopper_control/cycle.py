@@ -101,7 +101,10 @@ class CycleNode(Node):
         self._wake = coro.Broadcast()  # at a phase change, an outcome and at 2 Hz
         self._steps = StepDriver(self._begin, self._t, self._wake)
         if (reach := self.supervisor.reach_call()) is not None:
-            self._steps.learn(reach, self.supervisor.reach_known)
+            # In a child, awaited on this node's executor as a plan is (never on a pool thread).
+            coro.drive(
+                self, self._steps.plan(reach), lambda r, e: self.supervisor.reach_known(e or r)
+            )
         self._auth = NodeAuth(self, signs=True, on_refusal=self._auth_refused)
 
         self.subscribe(BoardState, names.BOARD_STATE, self._on_board)

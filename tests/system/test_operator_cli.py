@@ -13,6 +13,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -111,6 +112,14 @@ def test_operator_session(stack: subprocess.Popen[str]) -> None:
     status = wait_ready()
     assert stack.poll() is None
     assert "hop" in status["allowed"]
+    # The cycle learns what a range hop reaches at start (a kept table, or a child builds it):
+    # an operator sees it before asking for a distance.
+    for _ in range(60):
+        if all(math.isfinite(x) for x in status["range_reach_m"]):
+            break
+        time.sleep(1.0)
+        rc, status = hopper("status")
+    assert status["range_reach_m"] == pytest.approx([0.995, 1.359], abs=1e-3), status
 
     # Refusals reach the caller with a code and words.
     rc, res = hopper("hop", "--heading", "180")

@@ -12,7 +12,6 @@ the time, and send feedback while a hop is under way.
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import Future
 from typing import Any
 
 from hopper_core.cycle import Operation
@@ -58,18 +57,6 @@ class StepDriver:
             return e
         finally:
             pool.shutdown(wait=False, cancel_futures=True)
-
-    def learn(self, call: tuple[Any, ...], answer: Callable[[object], None]) -> None:
-        """``fn(*args)`` in a child process of its own, in the background; ``answer`` gets its
-        result or its exception (on the pool's thread: it must only store it)."""
-        pool = child_pool()
-
-        def done(future: Future[Any]) -> None:
-            pool.shutdown(wait=False)
-            error = future.exception()
-            answer(error if error is not None else future.result())
-
-        pool.submit(*call).add_done_callback(done)
 
     async def run(
         self,
