@@ -82,6 +82,11 @@ if [ "$(cat "$STATE/jit.sha" 2>/dev/null)" != "$jit_hash" ]; then
   say "compiling the takeoff kernel (numba, cached on disk; about half a minute once)"
   "$VENV/bin/python" -c "from hopper_core.dynamics import simulate_hop; from hopper_core.params import load_params; simulate_hop(load_params())" \
     || die "the takeoff kernel does not compile or run (see above)"
+  # The landing model's rest table for the cycle's defaults (what a range hop is planned by),
+  # kept where the cycle reads it: built once here (5-10 s), not in each stack's first minute.
+  say "building the rest table for the cycle's defaults (the landing model, 37 landings)"
+  "$VENV/bin/python" -c "import os; from hopper_core.cycle.supervisor import SupervisorConfig as C; from hopper_core.dynamics.rest_plan import rest_table; from hopper_core.params import load_params; c = C(); rest_table(load_params(), c.gravity_mps2, c.mu_s, c.mu_d, cache_dir=os.path.expanduser(c.rest_table_dir))" \
+    || die "the landing model's rest table does not build (see above)"
   echo "$jit_hash" > "$STATE/jit.sha"
 fi
 
