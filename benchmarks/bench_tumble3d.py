@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import time
 
-from _timing import timed
+from _timing import row, timed
 
 from hopper_core.bodies import DEFAULT_MU_D, DEFAULT_MU_S, EARTH_GRAVITY_MPS2
 from hopper_core.dynamics.contact_model import tumble
@@ -29,11 +29,6 @@ from hopper_core.params import load_params
 
 REPEATS = 7
 CHARGES = (0.3, 0.6, 1.0)
-
-
-def row(name: str, best_median: tuple[float, float]) -> None:
-    best, median = best_median
-    print(f"  {name:<44s} best {best * 1e3:8.2f} ms   median {median * 1e3:8.2f} ms")
 
 
 def planar(lock: Lock) -> object:
