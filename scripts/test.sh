@@ -14,7 +14,7 @@ if [ "${1:-}" = "--check" ]; then
   echo "== pytest (core tier)"
   python -m pytest -n "${HOPPER_TEST_WORKERS:-2}" --dist loadgroup tests/core \
     tests/test_interface_constants.py tests/test_operator_cli_args.py tests/test_names.py \
-    tests/test_bodies.py tests/test_keys_cli.py "$@"
+    tests/test_bodies.py tests/test_keys_cli.py tests/test_xdist_sched.py "$@"
   exit
 fi
 echo "== hadolint";  hadolint docker/*.Dockerfile && echo "Dockerfiles lint clean"

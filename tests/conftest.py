@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import atexit
 import faulthandler
+import gc
 import os
 import secrets
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -44,6 +46,16 @@ from hopper_core.auth.receiver import provision_dev  # noqa: E402
 provision_dev(_auth_dir, time.time(), secrets.token_bytes)
 
 
+def pytest_xdist_make_scheduler(config: Any, log: Any) -> Any:
+    """``--dist loadgroup`` with a crashed worker's work handed on (tests/_xdist_sched.py:
+    xdist's own deadlocks the run after it replaces a worker)."""
+    if config.getvalue("dist") != "loadgroup":
+        return None
+    from _xdist_sched import CrashSafeLoadGroup
+
+    return CrashSafeLoadGroup(config, log)
+
+
 def pytest_collection_modifyitems(items: list[Any]) -> None:
     """Tier markers from the folder, so `-m "not system"` selects the quick tiers."""
     for item in items:
@@ -55,9 +67,10 @@ def pytest_collection_modifyitems(items: list[Any]) -> None:
 
 
 #: A test still running this long after its start (s) is stuck where pytest-timeout's signal
-#: cannot reach it (inside the DDS library, holding the interpreter): every thread's stack is
-#: printed and the process ends, so the run reports it (with xdist: that worker is replaced and
-#: the rest of the suite runs) instead of waiting for CI's own limit.
+#: cannot reach it (inside the DDS library, holding the interpreter): every thread's native
+#: stack (tests/_stackwatch.py, shortly before) and Python stack are printed and the process
+#: ends, so the run reports it (with xdist: that worker is replaced, the test counts as failed
+#: and the rest of the suite runs: tests/_xdist_sched.py) instead of waiting for CI's own limit.
 HARD_LIMIT_S = 420.0
 
 
@@ -69,19 +82,58 @@ def hard_limit_s(item: Any) -> float:
     return max(HARD_LIMIT_S, own + 60.0)
 
 
+class StackWatch:
+    """tests/_stackwatch.py beside this process: the running test's deadline in a file it
+    reads, so that a test stuck in native code gets its native stacks printed before the
+    watchdog ends it."""
+
+    def __init__(self, fd: int) -> None:
+        self.path = Path(tempfile.mkdtemp(prefix="hopper-stackwatch-")) / "deadline"
+        self.write(0.0, "")
+        self.proc = subprocess.Popen(
+            [sys.executable, str(ROOT / "tests" / "_stackwatch.py"), str(os.getpid()),
+             str(self.path), str(fd)],
+            pass_fds=(fd,), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+        )  # fmt: skip
+        atexit.register(self.close)
+
+    def write(self, deadline: float, nodeid: str) -> None:
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(f"{deadline!r} {nodeid}", encoding="utf-8")
+        tmp.replace(self.path)
+
+    def close(self) -> None:
+        self.proc.kill()
+        self.proc.wait()
+        shutil.rmtree(self.path.parent, ignore_errors=True)
+
+
+_watch: list[StackWatch] = []
+
+
 @pytest.hookimpl(wrapper=True)
 def pytest_runtest_protocol(item: Any, nextitem: Any) -> Iterator[None]:
     # pytest's own copy of stderr (the test's is captured): the dump must outlive the process.
     from _pytest.faulthandler import fault_handler_stderr_fd_key
 
     fd = item.config.stash.get(fault_handler_stderr_fd_key, None)
-    faulthandler.dump_traceback_later(
-        hard_limit_s(item), exit=True, file=fd if fd is not None else 2
-    )
+    out = fd if fd is not None else 2
+    if not _watch:
+        _watch.append(StackWatch(out))
+    limit = hard_limit_s(item)
+    _watch[0].write(time.monotonic() + limit, item.nodeid)
+    faulthandler.dump_traceback_later(limit, exit=True, file=out)
     try:
         return (yield)
     finally:
+        if "core" not in Path(str(item.fspath)).relative_to(ROOT / "tests").parts[:1]:
+            # A test's ROS objects are freed here, under its watchdog, not by a collection
+            # that happens to run inside the next test (both stuck workers of the clean-clone
+            # runs were inside such a collection: a YAML parser allocating, in-process nodes
+            # freed by it).
+            gc.collect()
         faulthandler.cancel_dump_traceback_later()
+        _watch[0].write(0.0, "")
 
 
 # ----- in-process ROS fixtures (node and firmware tiers; the system tier has its own) ---------

@@ -55,6 +55,9 @@ STROKE_S = 4.0
 RESPAWN_DELAY_S = 0.05
 #: Answers of a request that a late world ended in FAULT (see Stack.starved).
 LATE = (ErrorCode.HARDWARE_FAULT, ErrorCode.TIMEOUT)
+#: How long starved() waits for a hopper/state newer than its question, s (the cycle publishes
+#: at several Hz; a loaded machine delays it by seconds, never by this much).
+STATE_WAIT_S = 15.0
 #: The cycle's settle time after touchdown in the suite, s (see start_launcher).
 SETTLE_S = 2.0
 #: A released charge within this of the one the cycle believed it held is that charge (it
@@ -471,7 +474,11 @@ class Stack:
         whose cores are all busy (tests/system must pass so) starves now and then: its
         emulators answer late, a driver times out, a liftoff comes after its timeout, and the
         cycle faults, as it must. Noted (in the figures), then reset; an internal error is
-        never excused."""
+        never excused. Judged on a hopper/state published after the question: an answer that
+        names the fault can come before the probe's state that shows it (the clean-clone run
+        saw "a servo is offline" beside a state still in CHARGE)."""
+        now = time.time()
+        self.until(lambda: self.fresh_state(now) is not None, STATE_WAIT_S)
         s = self.last
         if s is not None and s.fault_code not in (P.FAULT_NONE, P.FAULT_INTERNAL):
             self.notes.append(f"fault: {s.fault_text}")
