@@ -19,6 +19,7 @@ commands and parameters is a fresh directory under /tmp, removed at exit.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import dataclasses
 import importlib
@@ -57,12 +58,15 @@ from hopper_ros.runner import (
     DEFAULT_EXECUTOR,
     EXECUTOR_ENV,
     EXECUTORS,
+    STACKS_SIGNAL,
     executor_name,
     make_executor,
     spin_for,
 )
 
 STOP_GRACE_S = 5.0
+#: How long a node that ignored SIGINT gets to print its stacks before its SIGTERM, s.
+STACKS_GRACE_S = 0.5
 
 _PR_SET_PDEATHSIG = 1
 # Resolved once, here: after fork, in the child, nothing but the call itself should run.
@@ -132,8 +136,10 @@ def ros_args(
     return args
 
 
-def _stop_children(children: dict[str, subprocess.Popen[Any]]) -> int:
-    """SIGINT every child still running, escalate after a grace period; return worst rc."""
+def _stop_children(children: dict[str, subprocess.Popen[Any]], nodes: bool = False) -> int:
+    """SIGINT every child still running, escalate after a grace period; return worst rc.
+    A node (``nodes``: our own mains, hopper_ros.runner) that ignored SIGINT is asked for its
+    threads' stacks first, so the log says where it was stuck."""
     for p in children.values():
         if p.poll() is None:
             p.send_signal(signal.SIGINT)
@@ -142,7 +148,16 @@ def _stop_children(children: dict[str, subprocess.Popen[Any]]) -> int:
         try:
             p.wait(timeout=max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            print(f"[launcher] {name} ignored SIGINT for {STOP_GRACE_S} s: SIGTERM", flush=True)
+            stacks = ""
+            if nodes:
+                p.send_signal(STACKS_SIGNAL)
+                stacks = " (its threads' stacks are in its output above)"
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    p.wait(timeout=STACKS_GRACE_S)
+            print(
+                f"[launcher] {name} ignored SIGINT for {STOP_GRACE_S} s{stacks}: SIGTERM",
+                flush=True,
+            )
             p.terminate()
             try:
                 p.wait(timeout=2.0)
@@ -309,7 +324,7 @@ class ProcessLauncher:
 
     def stop(self) -> int:
         """Stop the nodes (SIGINT, escalating), then the processes; return the worst rc."""
-        rc = _stop_children(dict(self.children))
+        rc = _stop_children(dict(self.children), nodes=True)
         aux_rc = self.aux.stop()
         return rc or aux_rc
 

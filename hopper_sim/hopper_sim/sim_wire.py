@@ -36,6 +36,7 @@ from hopper_ros import qos
 from hopper_ros.convert import takeoff_report
 from hopper_ros.convert_nav import ground_truth_msg
 from hopper_ros.node import Node
+from hopper_ros.runner import dump_stacks_on_signal
 
 #: sim/ground_truth period, s of wall time (the topic face sends it with board/state).
 TRUTH_PERIOD_S = 0.1
@@ -78,6 +79,7 @@ class SimWireNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
+    dump_stacks_on_signal()
     argv = list(sys.argv[1:] if argv is None else argv)
     ros_args = argv[argv.index("--ros-args") :] if "--ros-args" in argv else []
     args = build_parser().parse_args(argv[: len(argv) - len(ros_args)])

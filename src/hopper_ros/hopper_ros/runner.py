@@ -9,7 +9,9 @@ surfaces.
 
 from __future__ import annotations
 
+import faulthandler
 import os
+import signal
 import sys
 import threading
 from collections.abc import Callable
@@ -49,6 +51,16 @@ DEFAULT_EXECUTOR = "events"
 #: The default of a composed stack (the launcher's --compose).
 COMPOSED_DEFAULT_EXECUTOR = "events"
 EXECUTOR_ENV = "HOPPER_EXECUTOR"
+#: The signal on which a node's process prints every thread's Python stack to its stderr
+#: (faulthandler: it needs neither the interpreter lock nor the main thread, so it answers
+#: from a process stuck in native code too). The launcher sends it to a node that ignored
+#: SIGINT, before its SIGTERM, so the log says where that node was stuck.
+STACKS_SIGNAL = signal.SIGUSR1
+
+
+def dump_stacks_on_signal() -> None:
+    """From now on, :data:`STACKS_SIGNAL` prints this process's stacks (it no longer kills)."""
+    faulthandler.register(STACKS_SIGNAL, all_threads=True)
 
 
 def executor_for(name: str, node: Node) -> str:
@@ -205,6 +217,7 @@ def run(
     next entity the constructor creates fails) exits with status 1 and one line, not a
     traceback: the node was stopped before it ever ran.
     """
+    dump_stacks_on_signal()
     rclpy.init(args=args)
     try:
         node = node_factory()
