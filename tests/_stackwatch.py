@@ -16,33 +16,15 @@ Usage (by conftest only): ``python _stackwatch.py PID STATE_FILE FD``; the state
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
 import sys
 import time
+
+from hopper_ros.stacks import native_stacks
 
 #: How long before the hard limit the stacks are taken, s (gdb needs a few seconds to attach).
 LEAD_S = 45.0
 #: How often the state file is read, s.
 POLL_S = 2.0
-
-
-def native_stacks(pid: int) -> str:
-    gdb = shutil.which("gdb")
-    if gdb is None:
-        return "(gdb is not installed: no native stacks)\n"
-    cmd = [gdb, "-p", str(pid), "-batch", "-nx", "-ex", "set pagination off",
-           "-ex", "thread apply all bt 40"]  # fmt: skip
-    try:
-        out = subprocess.run(cmd, capture_output=True, text=True, timeout=90, check=False)
-    except subprocess.TimeoutExpired:
-        return "(gdb did not finish within 90 s)\n"
-    keep = [
-        line
-        for line in out.stdout.splitlines()
-        if line.startswith(("Thread ", "#")) or line.strip() == ""
-    ]
-    return "\n".join(keep) + "\n"
 
 
 def main(argv: list[str]) -> int:

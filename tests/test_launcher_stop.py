@@ -67,6 +67,9 @@ def test_a_node_that_ignores_sigint_prints_its_stacks_then_is_terminated(
     assert "stuck ignored SIGINT for 5.0 s (its threads' stacks are in its output above)" in said
     stacks = stuck_out.read_text()
     assert "most recent call first" in stacks and "in stuck_in_shutdown" in stacks, stacks
+    # The suite sets HOPPER_NATIVE_STACKS=1 (tests/conftest.py): gdb's frames follow.
+    assert "stuck's native stacks:" in said
+    assert "Thread 1 " in said or "gdb is not installed" in said, said
 
 
 def test_a_process_that_is_not_a_node_is_not_sent_the_stacks_signal(tmp_path: Path) -> None:

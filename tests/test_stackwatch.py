@@ -16,6 +16,8 @@ from pathlib import Path
 import _stackwatch
 import pytest
 
+from hopper_ros import stacks
+
 WATCH = Path(__file__).with_name("_stackwatch.py")
 
 TARGET = """
@@ -60,5 +62,5 @@ def test_a_test_near_its_limit_gets_its_native_stacks_printed(tmp_path: Path) ->
 
 
 def test_without_gdb_the_dump_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(_stackwatch.shutil, "which", lambda _name: None)
-    assert "gdb is not installed" in _stackwatch.native_stacks(os.getpid())
+    monkeypatch.setattr(stacks.shutil, "which", lambda _name: None)
+    assert "gdb is not installed" in stacks.native_stacks(os.getpid())

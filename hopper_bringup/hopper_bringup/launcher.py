@@ -58,11 +58,11 @@ from hopper_ros.runner import (
     DEFAULT_EXECUTOR,
     EXECUTOR_ENV,
     EXECUTORS,
-    STACKS_SIGNAL,
     executor_name,
     make_executor,
     spin_for,
 )
+from hopper_ros.stacks import STACKS_SIGNAL, native_stacks, native_stacks_wanted
 
 STOP_GRACE_S = 5.0
 #: How long a node that ignored SIGINT gets to print its stacks before its SIGTERM, s.
@@ -154,6 +154,8 @@ def _stop_children(children: dict[str, subprocess.Popen[Any]], nodes: bool = Fal
                 stacks = " (its threads' stacks are in its output above)"
                 with contextlib.suppress(subprocess.TimeoutExpired):
                     p.wait(timeout=STACKS_GRACE_S)
+                if p.poll() is None and native_stacks_wanted():
+                    print(f"[launcher] {name}'s native stacks:\n{native_stacks(p.pid)}", flush=True)
             print(
                 f"[launcher] {name} ignored SIGINT for {STOP_GRACE_S} s{stacks}: SIGTERM",
                 flush=True,

@@ -36,7 +36,7 @@ from hopper_ros import qos
 from hopper_ros.convert import takeoff_report
 from hopper_ros.convert_nav import ground_truth_msg
 from hopper_ros.node import Node
-from hopper_ros.runner import dump_stacks_on_signal
+from hopper_ros.stacks import dump_stacks_on_signal
 
 #: sim/ground_truth period, s of wall time (the topic face sends it with board/state).
 TRUTH_PERIOD_S = 0.1

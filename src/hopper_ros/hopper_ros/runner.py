@@ -9,9 +9,7 @@ surfaces.
 
 from __future__ import annotations
 
-import faulthandler
 import os
-import signal
 import sys
 import threading
 from collections.abc import Callable
@@ -22,6 +20,8 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
+
+from hopper_ros.stacks import dump_stacks_on_signal
 
 try:  # the pybind module's error type; fall back to RuntimeError, its base
     from rclpy._rclpy_pybind11 import RCLError
@@ -51,16 +51,6 @@ DEFAULT_EXECUTOR = "events"
 #: The default of a composed stack (the launcher's --compose).
 COMPOSED_DEFAULT_EXECUTOR = "events"
 EXECUTOR_ENV = "HOPPER_EXECUTOR"
-#: The signal on which a node's process prints every thread's Python stack to its stderr
-#: (faulthandler: it needs neither the interpreter lock nor the main thread, so it answers
-#: from a process stuck in native code too). The launcher sends it to a node that ignored
-#: SIGINT, before its SIGTERM, so the log says where that node was stuck.
-STACKS_SIGNAL = signal.SIGUSR1
-
-
-def dump_stacks_on_signal() -> None:
-    """From now on, :data:`STACKS_SIGNAL` prints this process's stacks (it no longer kills)."""
-    faulthandler.register(STACKS_SIGNAL, all_threads=True)
 
 
 def executor_for(name: str, node: Node) -> str:
