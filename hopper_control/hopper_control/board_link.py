@@ -108,7 +108,12 @@ class BoardLinkNode(HardwareNode[BoardLinkDriver, BoardLinkNodeConfig]):
 
         log = self.get_logger()
         driver = BoardLinkDriver(factory, clock, clock.sleep, settings, log=log.info)
-        worker = HardwareWorker(f"{self.get_name()}-link", clock, log=log.warning)
+        worker = HardwareWorker(
+            f"{self.get_name()}-link",
+            clock,
+            log=log.warning,
+            shutting_down=lambda: not self.context.ok(),
+        )
         # The link is served when the board's bytes arrive and when one of its timers is due;
         # polled at step_rate_hz only on a port without a descriptor to wait on.
         worker.when_readable(

@@ -120,7 +120,12 @@ class ServoDriverNode(HardwareNode[ServoBusDriver, ServoDriverNodeConfig]):
 
         log = self.get_logger()
         driver = ServoBusDriver(factory, clock, clock.sleep, settings, calibrations, log=log.info)
-        worker = HardwareWorker(f"{self.get_name()}-bus", clock, log=log.warning)
+        worker = HardwareWorker(
+            f"{self.get_name()}-bus",
+            clock,
+            log=log.warning,
+            shutting_down=lambda: not self.context.ok(),
+        )
         cfg = self.node_config
         self._fast_period_s = 1.0 / cfg.poll_rate_hz
         self._rest_period_s = 1.0 / min(cfg.rest_rate_hz, cfg.poll_rate_hz)

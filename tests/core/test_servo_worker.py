@@ -102,6 +102,21 @@ def test_periodic_failure_does_not_kill_the_loop() -> None:
     assert w.stop()
 
 
+def test_a_periodic_failure_while_the_owner_shuts_down_is_counted_not_logged() -> None:
+    clock = ManualClock()
+    logged: list[str] = []
+    stopping = [False]
+    w = HardwareWorker("w", clock, log=logged.append, shutting_down=lambda: stopping[0])
+    w.every(0.01, lambda: 1 / 0)
+    w.start(thread=False)
+    assert w.run_once(0.0)
+    stopping[0] = True  # the node's context went down (a signal) before the worker stopped
+    clock.advance(0.01)
+    assert w.run_once(0.0)
+    assert w.periodic_errors == 2 and len(logged) == 1
+    assert w.stop()
+
+
 def test_stop_cancels_queued_jobs_runs_final_and_joins() -> None:
     w = HardwareWorker("w", SystemClock()).start()
     ran: list[str] = []

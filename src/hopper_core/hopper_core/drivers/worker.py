@@ -81,10 +81,15 @@ class HardwareWorker:
         *,
         log: Callable[[str], None] | None = None,
         max_jobs: int = 32,
+        shutting_down: Callable[[], bool] | None = None,
     ) -> None:
         self.name = name
         self._clock = clock
         self._log = log or (lambda _m: None)
+        # True once the owner is stopping (a node's context shut down by a signal, before the
+        # owner stops this worker): a periodic task failing then (its publisher gone) is
+        # counted, not logged as a fault.
+        self._shutting_down = shutting_down or (lambda: False)
         self._jobs: queue.Queue[Job | _Stop] = queue.Queue(maxsize=max_jobs)
         self._periodic: list[Periodic] = []
         self._readable: _Readable | None = None
@@ -316,7 +321,8 @@ class HardwareWorker:
             fn()
         except Exception as e:  # last guard: the thread must live
             self.periodic_errors += 1
-            self._log(f"{self.name}: periodic task failed: {e!r}")
+            if not self._shutting_down():
+                self._log(f"{self.name}: periodic task failed: {e!r}")
 
     def _guarded(self, fn: Callable[[], Any], fallback: Any) -> Any:
         try:
