@@ -28,8 +28,9 @@ GDB_TIMEOUT_S = 90.0
 
 
 def dump_stacks_on_signal() -> None:
-    """From now on, :data:`STACKS_SIGNAL` prints this process's stacks (it no longer kills)."""
-    faulthandler.register(STACKS_SIGNAL, all_threads=True)
+    """From now on, :data:`STACKS_SIGNAL` prints this process's stacks to its standard error
+    descriptor (fd 2, whatever ``sys.stderr`` is at the time: a captured one has no fd)."""
+    faulthandler.register(STACKS_SIGNAL, file=2, all_threads=True)
 
 
 def native_stacks_wanted() -> bool:
