@@ -35,7 +35,9 @@ os.environ.pop("ROS_STATIC_PEERS", None)
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("MPLBACKEND", "Agg")
 # A stack's node that ignores SIGINT gets its native stacks in the launcher's output too.
-os.environ["HOPPER_NATIVE_STACKS"] = "1"
+from hopper_ros.stacks import NATIVE_STACKS_ENV  # noqa: E402
+
+os.environ[NATIVE_STACKS_ENV] = "1"
 
 # The run's development keys (docs/authorisation.md): every node of a test, in this process or
 # one it starts, checks and signs with them; tests sign what they send with tests/_auth.py.
