@@ -2,7 +2,9 @@
 
 Driven as DSession drives it (add_node, add_node_collection, schedule, mark_test_complete,
 remove_node) with stand-in workers that record what they were sent; the same scenario on
-xdist's own LoadGroupScheduling shows the deadlock this scheduler is for.
+xdist's own LoadGroupScheduling shows what this scheduler is for (a finished group handed out
+again as an empty batch, the crashed test run again). Then a real run on two xdist workers
+with a test that kills its own (xdist's scheduler hangs on that file for good).
 """
 
 from __future__ import annotations
