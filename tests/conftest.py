@@ -130,7 +130,7 @@ def pytest_runtest_protocol(item: Any, nextitem: Any) -> Iterator[None]:
     try:
         return (yield)
     finally:
-        if "core" not in Path(str(item.fspath)).relative_to(ROOT / "tests").parts[:1]:
+        if Path(str(item.fspath)).relative_to(ROOT / "tests").parts[0] != "core":
             # A test's ROS objects are freed here, under its watchdog, not by a collection
             # that happens to run inside the next test (both stuck workers of the clean-clone
             # runs were inside such a collection: a YAML parser allocating, in-process nodes

@@ -474,7 +474,7 @@ class Stack:
         whose cores are all busy (tests/system must pass so) starves now and then: its
         emulators answer late, a driver times out, a liftoff comes after its timeout, and the
         cycle faults, as it must. Noted (in the figures), then reset; an internal error is
-        never excused. Judged on a hopper/state published after the question: an answer that
+        never excused. Judged on a hopper/state published after the answer: an answer that
         names the fault can come before the probe's state that shows it (the clean-clone run
         saw "a servo is offline" beside a state still in CHARGE)."""
         now = time.time()
